@@ -51,28 +51,16 @@ METHODS = ("naive", "barycentric", "regressor")
 _m = iv._mul
 
 
-def _zero_like(x):
-    return jnp.zeros(x.shape, x.dtype) if not isinstance(x, Interval) else jnp.zeros(x.shape)
-
-
 def _rz_T(c, s, v):
-    """Rz(q)ᵀ v for a (3,) operand (cos/sin may be intervals)."""
-    return iv.stack([_m(c, v[0]) + _m(s, v[1]), _m(c, v[1]) - _m(s, v[0]), v[2]])
+    """Rz(q)ᵀ v for (..., 3) operands (cos/sin may be intervals)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return iv.stack([_m(c, x) + _m(s, y), _m(c, y) - _m(s, x), z], axis=-1)
 
 
 def _rz(c, s, v):
     """Rz(q) v."""
-    return iv.stack([_m(c, v[0]) - _m(s, v[1]), _m(s, v[0]) + _m(c, v[1]), v[2]])
-
-
-def _to_child(robot: RobotModel, i: int, c, s, v):
-    """R_iᵀ v = Rz(q_i)ᵀ rot_iᵀ v: a vector of frame i-1 in frame i."""
-    return _rz_T(c[i], s[i], iv.matvec(robot.rot[i].T, v))
-
-
-def _to_parent(robot: RobotModel, i: int, c, s, v):
-    """R_i v = rot_i Rz(q_i) v: a vector of frame i in frame i-1."""
-    return iv.matvec(robot.rot[i], _rz(c[i], s[i], v))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return iv.stack([_m(c, x) - _m(s, y), _m(s, x) + _m(c, y), z], axis=-1)
 
 
 def _check_state(robot: RobotModel, q, qd, qdd):
@@ -89,63 +77,83 @@ def _state(x):
     return x if isinstance(x, Interval) else jnp.asarray(x, dtype=jnp.result_type(x, float))
 
 
+def _like(x, promote: bool):
+    """``x`` as an Interval when ``promote``: scan carries must keep one type."""
+    return iv.as_interval(x) if promote else x
+
+
+def _any_interval(*xs) -> bool:
+    return any(isinstance(x, Interval) for x in jax.tree.leaves(xs, is_leaf=_is_iv))
+
+
+def _is_iv(x) -> bool:
+    return isinstance(x, Interval)
+
+
 def kinematics(robot: RobotModel, q, qd, qdd):
     """Outward Newton-Euler recursion (Craig 2006, eqs. 6.45-6.47 for revolute joints).
 
-    Returns lists over links of ω_i, ω̇_i and v̇_i (the acceleration of origin i, gravity
-    included as a base acceleration −g), each (3,) in frame i, and the (cos q, sin q)
-    arrays. Any argument may be an :class:`Interval`.
+    Returns ω, ω̇ and v̇ (the acceleration of each joint origin, gravity included as a
+    base acceleration −g), each (n, 3) in the links' own frames, and (cos q, sin q).
+    Any argument may be an :class:`Interval`; the recursion is a ``lax.scan`` over links.
     """
     c, s = iv.cos(q), iv.sin(q)
-    w = jnp.zeros(3)
-    wd = jnp.zeros(3)
-    vd = -robot.gravity
-    ws, wds, vds = [], [], []
-    for i in range(robot.n):
-        p = robot.pos[i]
+    promote = _any_interval(q, qd, qdd)
+
+    def step(carry, x):
+        w, wd, vd = carry
+        rot, p, ci, si, qdi, qddi = x
         vd_parent = iv.cross(wd, p) + iv.cross(w, iv.cross(w, p)) + vd
-        u = _to_child(robot, i, c, s, w)
-        ud = _to_child(robot, i, c, s, wd)
-        qdi, qddi = qd[i], qdd[i]
+        u = _rz_T(ci, si, iv.matvec(rot.T, w))
+        ud = _rz_T(ci, si, iv.matvec(rot.T, wd))
         w = iv.stack([u[0], u[1], u[2] + qdi])
         # u × (q̇ z) = (u_y q̇, −u_x q̇, 0)
         wd = iv.stack([ud[0] + _m(u[1], qdi), ud[1] - _m(u[0], qdi), ud[2] + qddi])
-        vd = _to_child(robot, i, c, s, vd_parent)
-        ws.append(w)
-        wds.append(wd)
-        vds.append(vd)
+        vd = _rz_T(ci, si, iv.matvec(rot.T, vd_parent))
+        out = tuple(_like(v, promote) for v in (w, wd, vd))
+        return out, out
+
+    zero = jnp.zeros(3, robot.gravity.dtype)
+    init = tuple(_like(v, promote) for v in (zero, zero, -robot.gravity))
+    _, (ws, wds, vds) = jax.lax.scan(step, init, (robot.rot, robot.pos, c, s, qd, qdd))
     return ws, wds, vds, (c, s)
 
 
 def _skew(v):
-    z = jnp.zeros(())
+    """S(v) (..., 3, 3) with S(v) x = v × x."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    o = jnp.zeros(jnp.shape(v.lo if isinstance(v, Interval) else v)[:-1])
     return iv.stack(
-        [iv.stack([z, -v[2], v[1]]), iv.stack([v[2], z, -v[0]]), iv.stack([-v[1], v[0], z])]
+        [iv.stack([o, -z, y], -1), iv.stack([z, o, -x], -1), iv.stack([-y, x, o], -1)], -2
     )
 
 
 def _skew_sq(w):
     """S(w)² = w wᵀ − |w|² 1, with squares taken as squares (tight for intervals)."""
-    sq = [iv.square(w[k]) for k in range(3)]
-    xy, xz, yz = _m(w[0], w[1]), _m(w[0], w[2]), _m(w[1], w[2])
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    xx, yy, zz = iv.square(x), iv.square(y), iv.square(z)
+    xy, xz, yz = _m(x, y), _m(x, z), _m(y, z)
     return iv.stack(
         [
-            iv.stack([-(sq[1] + sq[2]), xy, xz]),
-            iv.stack([xy, -(sq[0] + sq[2]), yz]),
-            iv.stack([xz, yz, -(sq[0] + sq[1])]),
-        ]
+            iv.stack([-(yy + zz), xy, xz], -1),
+            iv.stack([xy, -(xx + zz), yz], -1),
+            iv.stack([xz, yz, -(xx + yy)], -1),
+        ],
+        -2,
     )
 
 
 def _lmat(w):
-    """L(w) with L(w) (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) = I w; (3, 6)."""
-    z = jnp.zeros(())
+    """L(w) (..., 3, 6) with L(w) (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) = I w."""
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    o = jnp.zeros(jnp.shape(w.lo if isinstance(w, Interval) else w)[:-1])
     return iv.stack(
         [
-            iv.stack([w[0], w[1], w[2], z, z, z]),
-            iv.stack([z, w[0], z, w[1], w[2], z]),
-            iv.stack([z, z, w[0], z, w[1], w[2]]),
-        ]
+            iv.stack([x, y, z, o, o, o], -1),
+            iv.stack([o, x, o, y, z, o], -1),
+            iv.stack([o, o, x, o, y, z], -1),
+        ],
+        -2,
     )
 
 
@@ -155,9 +163,7 @@ def _matmul(A, B):
         return A @ B
     Bt = B.swapaxes(-1, -2) if isinstance(B, Interval) else jnp.swapaxes(B, -1, -2)
     # (..., m, 1, k) * (..., 1, p, k) summed over k
-    a = A[..., :, None, :]
-    b = Bt[..., None, :, :]
-    return iv.isum(_m(a, b), axis=-1)
+    return iv.isum(_m(A[..., :, None, :], Bt[..., None, :, :]), axis=-1)
 
 
 def _concat(xs, axis=-1):
@@ -171,15 +177,15 @@ def _concat(xs, axis=-1):
 
 
 def _wrench_maps(w, wd, vd):
-    """A_f, A_n (3, 10): link force and moment about its origin are A π (frame i).
+    """A_f, A_n (..., 3, 10): link force and moment about its origin are A π (own frame).
 
     f = m v̇ + (S(ω̇) + S(ω)²) h,  n = (L(ω̇) + S(ω) L(ω)) I_O − S(v̇) h.
     """
     K = _skew(wd) + _skew_sq(w)
     LI = _lmat(wd) + _matmul(_skew(w), _lmat(w))
-    zeros3 = jnp.zeros((3, 1))
-    A_f = _concat([vd[:, None], K, jnp.zeros((3, 6))], axis=-1)
-    A_n = _concat([zeros3, -_skew(vd), LI], axis=-1)
+    batch = jnp.shape(w.lo if isinstance(w, Interval) else w)[:-1]
+    A_f = _concat([vd[..., None], K, jnp.zeros((*batch, 3, 6))], axis=-1)
+    A_n = _concat([jnp.zeros((*batch, 3, 1)), -_skew(vd), LI], axis=-1)
     return A_f, A_n
 
 
@@ -199,20 +205,33 @@ def ia_friction(fv: Interval, fc: Interval, qd):
 
 
 def _backward(robot: RobotModel, cs, f_own, n_own):
-    """Inward recursion: joint torques n_i · z from the links' own wrenches (frame i)."""
+    """Inward recursion (reverse ``lax.scan``): joint torques n_i · z from the links' own
+    wrenches f_own, n_own (n, 3) about their origins in their own frames."""
     c, s = cs
-    f, n_ = None, None
-    taus = [None] * robot.n
-    for i in reversed(range(robot.n)):
-        if f is None:
-            f, n_ = f_own[i], n_own[i]
-        else:
-            Rf = _to_parent(robot, i + 1, c, s, f)
-            Rn = _to_parent(robot, i + 1, c, s, n_)
-            n_ = n_own[i] + Rn + iv.cross(robot.pos[i + 1], Rf)
-            f = f_own[i] + Rf
-        taus[i] = n_[2]
-    return iv.stack(taus)
+    n = robot.n
+    promote = _any_interval(f_own, n_own, c)
+    # The child transform of link i is joint i+1's; the last link has none (zero wrench).
+    rot_next = jnp.concatenate([robot.rot[1:], jnp.eye(3)[None]], 0)
+    pos_next = jnp.concatenate([robot.pos[1:], jnp.zeros((1, 3))], 0)
+    c_next = _concat([c[1:], jnp.ones(1)], 0)
+    s_next = _concat([s[1:], jnp.zeros(1)], 0)
+
+    def step(carry, x):
+        f, nn = carry
+        fo, no, rot, p, ci, si = x
+        Rf = iv.matvec(rot, _rz(ci, si, f))
+        Rn = iv.matvec(rot, _rz(ci, si, nn))
+        nn = no + Rn + iv.cross(p, Rf)
+        f = fo + Rf
+        f, nn = _like(f, promote), _like(nn, promote)
+        return (f, nn), nn[2]
+
+    zero = _like(jnp.zeros(3), promote)
+    _, taus = jax.lax.scan(
+        step, (zero, zero), (f_own, n_own, rot_next, pos_next, c_next, s_next), reverse=True
+    )
+    del n
+    return taus
 
 
 def _pi_of(robot: RobotModel):
@@ -225,12 +244,8 @@ def _pi_of(robot: RobotModel):
 
 def _bary_tau(robot, pi, q, qd, qdd):
     ws, wds, vds, cs = kinematics(robot, q, qd, qdd)
-    f_own, n_own = [], []
-    for i in range(robot.n):
-        A_f, A_n = _wrench_maps(ws[i], wds[i], vds[i])
-        f_own.append(iv.matvec(A_f, pi[i]))
-        n_own.append(iv.matvec(A_n, pi[i]))
-    return _backward(robot, cs, f_own, n_own)
+    A_f, A_n = _wrench_maps(ws, wds, vds)  # (n, 3, 10)
+    return _backward(robot, cs, iv.matvec(A_f, pi), iv.matvec(A_n, pi))
 
 
 def rnea(robot: RobotModel, q, qd, qdd) -> jax.Array:
@@ -249,28 +264,27 @@ def regressor(robot: RobotModel, q, qd, qdd):
     """
     n = robot.n
     ws, wds, vds, (c, s) = kinematics(robot, q, qd, qdd)
-    # World (base) frames of the joint frames.
-    Rw, ow = [], []
-    R_prev, o_prev = jnp.eye(3), jnp.zeros(3)
-    for i in range(n):
+    promote = _any_interval(c)
+
+    def frame(carry, x):
+        R_prev, o_prev = carry
+        rot, p, ci, si = x
+        o = iv.matvec(R_prev, p) + o_prev
         rz = iv.stack(
-            [iv.stack([c[i], -s[i], 0.0]), iv.stack([s[i], c[i], 0.0]), jnp.array([0.0, 0.0, 1.0])]
+            [iv.stack([ci, -si, 0.0]), iv.stack([si, ci, 0.0]), jnp.array([0.0, 0.0, 1.0])]
         )
-        o = iv.matvec(R_prev, robot.pos[i]) + o_prev
-        R = _matmul(_matmul(R_prev, robot.rot[i]), rz)
-        Rw.append(R)
-        ow.append(o)
-        R_prev, o_prev = R, o
-    Rw = iv.stack(Rw)  # (n, 3, 3)
-    ow = iv.stack(ow)  # (n, 3)
+        R = _matmul(_matmul(R_prev, rot), rz)
+        out = (_like(R, promote), _like(o, promote))
+        return out, out
+
+    init = (_like(jnp.eye(3), promote), _like(jnp.zeros(3), promote))
+    _, (Rw, ow) = jax.lax.scan(frame, init, (robot.rot, robot.pos, c, s))  # base frame
     z = Rw[:, :, 2]  # (n, 3): z_i in the base frame
     RwT = Rw.swapaxes(-1, -2)
     u = iv.matvec(RwT[None, :, :, :], z[:, None, :])  # (i, j, 3) = R_jᵀ z_i
     d = ow[None, :, :] - ow[:, None, :]  # o_j − o_i
     w = iv.matvec(RwT[None, :, :, :], iv.cross(z[:, None, :], d))  # (i, j, 3)
-    maps = [_wrench_maps(ws[j], wds[j], vds[j]) for j in range(n)]
-    A_f = iv.stack([a for a, _ in maps])  # (n, 3, 10)
-    A_n = iv.stack([b for _, b in maps])
+    A_f, A_n = _wrench_maps(ws, wds, vds)  # (n, 3, 10)
     A_fT = A_f.swapaxes(-1, -2)[None]  # (1, j, 10, 3)
     A_nT = A_n.swapaxes(-1, -2)[None]
     Y = iv.matvec(A_nT, u) + iv.matvec(A_fT, w)  # (i, j, 10)
@@ -279,27 +293,28 @@ def regressor(robot: RobotModel, q, qd, qdd):
 
 
 def _naive_tau(box: ParamBox, q, qd, qdd):
-    """The paper's IA-RNEA: intervals on m, c, I_c through the CoM-form recursion."""
+    """The paper's IA-RNEA: intervals on m, c, I_c through the CoM-form recursion.
+
+    Each link carries two bodies, itself and (on the last link only) the payload, whose
+    mass interval is [0, 0] elsewhere; both enter in the CoM form F = m a_c,
+    N = I_c ω̇ + ω × I_c ω + c × F.
+    """
     robot = box.nominal
     ws, wds, vds, cs = kinematics(robot, q, qd, qdd)
     n = robot.n
-    cp = robot.flange_pos + robot.flange_rot @ box.payload_com
-    Ip = box.payload_mass * (box.payload_gyration**2)  # isotropic, so no rotation needed
-    f_own, n_own = [], []
-    for i in range(n):
-        w, wd, vd = ws[i], wds[i], vds[i]
-        bodies = [(box.mass[i], box.com[i], box.inertia[i])]
-        if i == n - 1:
-            bodies.append((box.payload_mass, cp, Ip * jnp.eye(3)))
-        f_i, n_i = None, None
-        for m, c, I in bodies:
-            acc = vd + iv.cross(wd, c) + iv.cross(w, iv.cross(w, c))
-            F = _m(m, acc)
-            N = iv.matvec(I, wd) + iv.cross(w, iv.matvec(I, w)) + iv.cross(c, F)
-            f_i = F if f_i is None else f_i + F
-            n_i = N if n_i is None else n_i + N
-        f_own.append(f_i)
-        n_own.append(n_i)
+    last = jnp.arange(n) == n - 1
+    pm = Interval(
+        jnp.where(last, box.payload_mass.lo, 0.0), jnp.where(last, box.payload_mass.hi, 0.0)
+    )
+    cp = jnp.where(last[:, None], robot.flange_pos + robot.flange_rot @ box.payload_com, 0.0)
+    Ip = (pm * box.payload_gyration**2)[:, None, None] * jnp.eye(3)  # isotropic: no rotation
+    f_own, n_own = None, None
+    for m, c, I in ((box.mass, box.com, box.inertia), (pm, cp, Ip)):
+        acc = vds + iv.cross(wds, c) + iv.cross(ws, iv.cross(ws, c))
+        F = _m(m[:, None], acc)
+        N = iv.matvec(I, wds) + iv.cross(ws, iv.matvec(I, ws)) + iv.cross(c, F)
+        f_own = F if f_own is None else f_own + F
+        n_own = N if n_own is None else n_own + N
     return _backward(robot, cs, f_own, n_own)
 
 

@@ -230,27 +230,6 @@ def pi_to_inertial(pi):
     return m, c, IO - m[..., None, None] * par
 
 
-def _payload_in_link(robot_or_box_flange_rot, flange_pos, mass, com_f, inertia_f):
-    """Payload (mass, CoM, inertia) from the flange frame into the last joint frame."""
-    R = robot_or_box_flange_rot
-    com = flange_pos + R @ com_f
-    inertia = R @ inertia_f @ R.T
-    return mass, com, inertia
-
-
-def combined_last_link(robot: RobotModel):
-    """(mass, com, inertia) of the last link with the payload rigidly merged in."""
-    mp, cp, Ip = _payload_in_link(
-        robot.flange_rot,
-        robot.flange_pos,
-        robot.payload_mass,
-        robot.payload_com,
-        robot.payload_inertia,
-    )
-    pi = inertial_pi(robot.mass[-1], robot.com[-1], robot.inertia[-1]) + inertial_pi(mp, cp, Ip)
-    return pi_to_inertial(pi)
-
-
 def is_physically_consistent(mass, inertia, tol: float = 0.0) -> jax.Array:
     """m >= 0 and the inertia about the CoM symmetric positive semi-definite with its
     principal moments satisfying the triangle inequality (each <= sum of the others)."""
@@ -663,20 +642,20 @@ def from_mjcf(
     m = _load_mjcf(xml_or_path)
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)  # q = qpos0; the chain's rest pose defines q = 0
-    if np.any(m.qpos0 != 0):
-        raise ValueError("from_mjcf: joints with a non-zero reference (qpos0/ref) are unsupported")
     names = {
-        mujoco.mjtJoint.mjJNT_FREE: "free",
-        mujoco.mjtJoint.mjJNT_BALL: "ball",
-        mujoco.mjtJoint.mjJNT_SLIDE: "slide",
+        int(mujoco.mjtJoint.mjJNT_FREE): "free",
+        int(mujoco.mjtJoint.mjJNT_BALL): "ball",
+        int(mujoco.mjtJoint.mjJNT_SLIDE): "slide",
     }
     for j in range(m.njnt):
         if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
             jname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
             raise ValueError(
-                f"from_mjcf: joint '{jname}' is a {names[m.jnt_type[j]]} joint; "
+                f"from_mjcf: joint '{jname}' is a {names[int(m.jnt_type[j])]} joint; "
                 "only hinge joints are supported"
             )
+    if np.any(m.qpos0 != 0):
+        raise ValueError("from_mjcf: joints with a non-zero reference (qpos0/ref) are unsupported")
     if m.njnt == 0:
         raise ValueError("from_mjcf: the model has no joints")
     pay_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, payload_body)

@@ -1,0 +1,42 @@
+# rssm-jax: every target installs what it needs into .venv first.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+# XLA's new CPU fusion emitters make MJX ~100x slower (jax-ml/jax#33761): DESIGN.md §9.
+export XLA_FLAGS ?= --xla_cpu_use_fusion_emitters=false
+
+.PHONY: install test lint bench table1 wheelhouse clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check rssm_jax tests benchmarks experiments
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/dynamics.py
+
+table1: $(STAMP)
+	@echo "make table1: the closed-loop study (issues 4 and 5) is not built yet; nothing was run." >&2
+	@exit 2
+
+# cp312 manylinux wheels of what the GPU image lacks, for an offline node (see README).
+wheelhouse: $(STAMP)
+	rm -rf .whl
+	$(BIN)/pip download -q --no-deps --only-binary=:all: --python-version 3.12 \
+	  --implementation cp --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 \
+	  --platform manylinux2014_x86_64 -d .whl \
+	  mujoco==3.17.0 mujoco-mjx==3.17.0 glfw pyopengl trimesh absl-py etils websockets \
+	  fsspec importlib_resources zipp typing_extensions
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis
