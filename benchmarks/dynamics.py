@@ -76,7 +76,7 @@ def oracle_errors(count=1000):
     for name, xml in (("panda", to_mjcf(panda())), ("skew5", _skew_xml())):
         robot = from_mjcf(xml)
         q, qd, qdd = (np.asarray(x) for x in _states(robot, jax.random.PRNGKey(0), count))
-        ours = np.asarray(jax.jit(jax.vmap(rnea, in_axes=(None, 0, 0, 0)))(robot, q, qd, qdd))
+        ours = np.array(jax.jit(jax.vmap(rnea, in_axes=(None, 0, 0, 0)))(robot, q, qd, qdd))
         ours -= np.asarray(jax.vmap(friction, in_axes=(None, 0))(robot, qd))
         m = mujoco.MjModel.from_xml_string(xml)
         d = mujoco.MjData(m)

@@ -160,7 +160,7 @@ def _lmat(w):
 def _matmul(A, B):
     """A @ B for (..., m, k) @ (..., k, p), any mix of arrays and intervals."""
     if not isinstance(A, Interval) and not isinstance(B, Interval):
-        return A @ B
+        return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)  # fuses, unlike dot
     Bt = B.swapaxes(-1, -2) if isinstance(B, Interval) else jnp.swapaxes(B, -1, -2)
     # (..., m, 1, k) * (..., 1, p, k) summed over k
     return iv.isum(_m(A[..., :, None, :], Bt[..., None, :, :]), axis=-1)

@@ -294,18 +294,25 @@ def matvec(A, x):
     if not isinstance(A, Interval) and isinstance(x, Interval):
         A = jnp.asarray(A)
         m, r = x.mid, x.rad
-        c = jnp.einsum("...ij,...j->...i", A, m)
-        rad = jnp.einsum("...ij,...j->...i", jnp.abs(A), r)
+        absA = jnp.abs(A)
+        c = _rmatvec(A, m)
+        rad = _rmatvec(absA, r)
         if _ROUNDING[0]:
             k = A.shape[-1]
             u = _eps(c) / 2
             gamma = (k + 2) * u / (1 - (k + 2) * u)
-            err = gamma * jnp.einsum("...ij,...j->...i", jnp.abs(A), jnp.abs(m) + r)
+            err = gamma * _rmatvec(absA, jnp.abs(m) + r)
             rad = (rad + err) * (1 + 4 * u) + _tiny(c)
         return Interval(_down(c - rad), _up(c + rad))
     if not isinstance(A, Interval) and not isinstance(x, Interval):
-        return jnp.einsum("...ij,...j->...i", A, x)
+        return _rmatvec(A, x)
     return isum(_mul(A, _expand(x, -2)), axis=-1)
+
+
+def _rmatvec(A, x):
+    # Broadcast-multiply and sum rather than einsum: XLA's CPU backend runs batched tiny
+    # dots (3x3, 3x10) one by one, while the elementwise form fuses.
+    return jnp.sum(A * jnp.expand_dims(x, -2), axis=-1)
 
 
 def _expand(x, axis):
@@ -315,7 +322,14 @@ def _expand(x, axis):
 
 
 def dot(a, b):
-    """Inner product over the last axis, for any mix of arrays and intervals."""
+    """Inner product over the last axis, for any mix of arrays and intervals.
+
+    A real operand with an interval one takes the centre-radius form of :func:`matvec`.
+    """
+    if isinstance(b, Interval) and not isinstance(a, Interval):
+        return matvec(jnp.expand_dims(jnp.asarray(a), -2), b)[..., 0]
+    if isinstance(a, Interval) and not isinstance(b, Interval):
+        return matvec(jnp.expand_dims(jnp.asarray(b), -2), a)[..., 0]
     return isum(_mul(a, b), axis=-1)
 
 
