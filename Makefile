@@ -3,8 +3,8 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-# XLA's new CPU fusion emitters make MJX ~100x slower (jax-ml/jax#33761): DESIGN.md §9.
-export XLA_FLAGS ?= --xla_cpu_use_fusion_emitters=false
+# XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
+# (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
 
 .PHONY: install test lint bench table1 wheelhouse clean
 

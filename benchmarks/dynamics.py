@@ -18,9 +18,10 @@ import subprocess
 import sys
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
-
+# isort: off
+import rssm_jax  # noqa: E402, F401  (sets the CPU XLA flag before jax is imported)
 import jax  # noqa: E402
+# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,12 +1,17 @@
 """rssm-jax: robust speed-and-separation monitoring, vectorised in JAX.
 
 The public API (DESIGN.md §2): single-sample, jit- and vmap-compatible functions.
+Importing the package before jax adds the CPU XLA flag MJX needs (see ``rssm_jax._xla``).
 """
 
-from rssm_jax import dynamics, interval, robot
-from rssm_jax.dynamics import ia_rnea, regressor, rnea
-from rssm_jax.interval import Interval
-from rssm_jax.robot import (
+from rssm_jax import _xla
+
+_xla.apply()
+
+from rssm_jax import dynamics, interval, robot  # noqa: E402
+from rssm_jax.dynamics import ia_rnea, regressor, rnea  # noqa: E402
+from rssm_jax.interval import Interval  # noqa: E402
+from rssm_jax.robot import (  # noqa: E402
     ParamBox,
     RobotModel,
     Uncertainty,

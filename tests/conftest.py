@@ -2,11 +2,13 @@
 
 import os
 
-# Must precede the first jax import: XLA's new CPU fusion emitters make MJX ~100x slower.
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
+# Before the first jax import: the CPU fusion-emitter flag, where this jaxlib has it.
+# isort: off
+import rssm_jax  # noqa: E402, F401
 import jax  # noqa: E402
+# isort: on
 
 jax.config.update("jax_enable_x64", True)
 
