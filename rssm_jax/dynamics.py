@@ -242,8 +242,29 @@ def _pi_of(robot: RobotModel):
     return pi.at[-1].add(inertial_pi(robot.payload_mass, cp, Ip))
 
 
+def _point_wrench(pi, w, wd, vd):
+    """Link wrench (n, 3) about the origins for real π: f = m v̇ + ω̇×h + ω×(ω×h),
+    n = I_O ω̇ + ω×(I_O ω) + h×v̇. The same as the wrench maps, without building them."""
+    m, h = pi[..., 0:1], pi[..., 1:4]
+    Ixx, Ixy, Ixz, Iyy, Iyz, Izz = (pi[..., k] for k in range(4, 10))
+
+    def Iv(v):
+        x, y, z = v[..., 0], v[..., 1], v[..., 2]
+        return jnp.stack(
+            [Ixx * x + Ixy * y + Ixz * z, Ixy * x + Iyy * y + Iyz * z, Ixz * x + Iyz * y + Izz * z],
+            -1,
+        )
+
+    f = m * vd + jnp.cross(wd, h) + jnp.cross(w, jnp.cross(w, h))
+    n = Iv(wd) + jnp.cross(w, Iv(w)) + jnp.cross(h, vd)
+    return f, n
+
+
 def _bary_tau(robot, pi, q, qd, qdd):
     ws, wds, vds, cs = kinematics(robot, q, qd, qdd)
+    if not _any_interval(pi, ws, wds, vds):
+        return _backward(robot, cs, *_point_wrench(pi, ws, wds, vds))
+    # Interval π: the wrench maps A make each link's own wrench the exact hull.
     A_f, A_n = _wrench_maps(ws, wds, vds)  # (n, 3, 10)
     return _backward(robot, cs, iv.matvec(A_f, pi), iv.matvec(A_n, pi))
 
@@ -284,12 +305,34 @@ def regressor(robot: RobotModel, q, qd, qdd):
     u = iv.matvec(RwT[None, :, :, :], z[:, None, :])  # (i, j, 3) = R_jᵀ z_i
     d = ow[None, :, :] - ow[:, None, :]  # o_j − o_i
     w = iv.matvec(RwT[None, :, :, :], iv.cross(z[:, None, :], d))  # (i, j, 3)
-    A_f, A_n = _wrench_maps(ws, wds, vds)  # (n, 3, 10)
-    A_fT = A_f.swapaxes(-1, -2)[None]  # (1, j, 10, 3)
-    A_nT = A_n.swapaxes(-1, -2)[None]
-    Y = iv.matvec(A_nT, u) + iv.matvec(A_fT, w)  # (i, j, 10)
+    # Y_ij = u_ijᵀ A_n,j + w_ijᵀ A_f,j with the wrench maps of _wrench_maps written out
+    # as cross products, so no (i, j, 10, 3) product is formed:
+    #   m:   w·v̇,   h: v̇ × u + Kᵀ w = v̇ × u − ω̇ × w + ω × (ω × w),
+    #   I_O: L(ω̇)ᵀ u − L(ω)ᵀ (ω × u).
+    W, Wd, Vd = (x[None] for x in (ws, wds, vds))  # (1, j, 3)
+    y_m = iv.dot(w, Vd)
+    y_h = iv.cross(Vd, u) - iv.cross(Wd, w) + iv.cross(W, iv.cross(W, w))
+    y_I = _lmat_T(Wd, u) - _lmat_T(W, iv.cross(W, u))
+    Y = _concat([y_m[..., None], y_h, y_I], axis=-1)  # (i, j, 10)
     mask = (jnp.arange(n)[:, None] <= jnp.arange(n)[None, :]).astype(float)[..., None]
     return Y * mask
+
+
+def _lmat_T(v, u):
+    """L(v)ᵀ u (..., 6): the coefficients of (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) in u · (I v)."""
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    return iv.stack(
+        [
+            _m(ux, vx),
+            _m(ux, vy) + _m(uy, vx),
+            _m(ux, vz) + _m(uz, vx),
+            _m(uy, vy),
+            _m(uy, vz) + _m(uz, vy),
+            _m(uz, vz),
+        ],
+        -1,
+    )
 
 
 def _naive_tau(box: ParamBox, q, qd, qdd):
