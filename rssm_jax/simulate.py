@@ -1,0 +1,274 @@
+"""The 1 kHz closed loop on MuJoCo MJX, vmapped over runs and sharded over devices.
+
+One run: a task (:class:`~rssm_jax.trajectory.Path`), its true robot (drawn inside the
+box), a human phase and a planning model (ParamBox for IA-RNEA planning, RobotModel for
+the paper's nominal Case 2). Every ``supervisor_period`` plant steps (5 ms) the
+supervisor checks (:func:`rssm_jax.supervisor.check`); in between, computed-torque control
+on the nominal model tracks the reference of the timing law in force
+(:mod:`rssm_jax.plant`). Time advances in jitted ``lax.scan`` chunks of ``chunk_s``
+simulated seconds; the loop exits once every run is DONE or at ``horizon_s``.
+
+Runs form one batch: every leaf of :class:`RunInputs` has a leading run axis, and the
+batch is placed with a ``NamedSharding`` over ``jax.devices()`` (padded to a multiple of
+the device count), so the same code runs on one CPU, several forced host devices
+(``XLA_FLAGS=--xla_force_host_platform_device_count=N``) or all local GPUs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from rssm_jax import plant as plant_mod
+from rssm_jax import safety, supervisor
+from rssm_jax.human import HumanConfig, human_capsules
+from rssm_jax.robot import RobotModel
+from rssm_jax.stoptime import StopTimeConfig
+from rssm_jax.trajectory import Path, joint_state
+
+__all__ = ["SimConfig", "RunInputs", "RunMetrics", "simulate"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """horizon_s: simulated-time cap (s), at least the task's t_n; chunk_s: simulated
+    seconds per jitted chunk; supervisor_period: plant steps per check (5 at 1 kHz is
+    the paper's 200 Hz); record_every: checks between recorded samples (0: no record)."""
+
+    horizon_s: float = 60.0
+    chunk_s: float = 1.0
+    supervisor_period: int = 5
+    record_every: int = 0
+    plant: plant_mod.PlantConfig = plant_mod.PlantConfig()
+    stop_time: StopTimeConfig = StopTimeConfig()
+    safety: safety.SafetyConfig = safety.SafetyConfig()
+    human: HumanConfig = HumanConfig()
+    supervisor: supervisor.SupervisorConfig = supervisor.SupervisorConfig()
+
+    def __post_init__(self):
+        if not self.horizon_s >= self.supervisor.t_n:
+            raise ValueError(
+                f"study.horizon_s = {self.horizon_s!r}: need >= t_n = {self.supervisor.t_n} s "
+                "(the nominal task duration)"
+            )
+        if not self.chunk_s > 0:
+            raise ValueError(f"chunk_s = {self.chunk_s!r}: need > 0 s")
+        if not (isinstance(self.supervisor_period, int) and self.supervisor_period >= 1):
+            raise ValueError(f"supervisor_period = {self.supervisor_period!r}: need an int >= 1")
+
+    @property
+    def check_dt(self) -> float:
+        return self.supervisor_period * self.plant.dt
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RunInputs:
+    """Per-run inputs; batched, every leaf has a leading run axis.
+
+    path: the task; true: the plant's robot; phase: the human's phase (s into its cycle);
+    model: the planning model (ParamBox or RobotModel) of the stop-time solver."""
+
+    path: Path
+    true: RobotModel
+    phase: jax.Array
+    model: object
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RunMetrics:
+    """Per-run results (DESIGN.md §7, paper Table 1).
+
+    ts_ms: mean stop time over the checks while moving (ms); r_sz (K,): mean zone radii
+    over those checks (m); t_time_s: T-TIME, when γ reached 1 (s; inf if never);
+    r_stops: R-STOPS; n_infeasible: checks with no feasible stop; max_ratio (n,): max
+    |τ demanded| / τ_max per joint; saturations: plant steps with a clipped command;
+    max_error: max |q_ref − q| (rad); min_clearance: min over steps with a moving
+    reference of d_kh − (r_v + r_h) (m); done: reached the end within the horizon.
+    """
+
+    ts_ms: jax.Array
+    r_sz: jax.Array
+    t_time_s: jax.Array
+    r_stops: jax.Array
+    n_infeasible: jax.Array
+    max_ratio: jax.Array
+    saturations: jax.Array
+    max_error: jax.Array
+    min_clearance: jax.Array
+    done: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class _Acc:
+    max_ratio: jax.Array
+    saturations: jax.Array
+    max_error: jax.Array
+    min_clearance: jax.Array
+
+
+def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: SimConfig):
+    """lax.scan over checks ks (int) of one run; returns the carry and per-check records."""
+    scfg, pcfg, sfcfg = cfg.supervisor, cfg.plant, cfg.safety
+    P, dt = cfg.supervisor_period, pcfg.dt
+    r_v = jnp.broadcast_to(jnp.asarray(sfcfg.r_v, jnp.float64), (sfcfg.n_zones,))
+
+    def period(c, k):
+        data, sup, acc = c
+        t = (k * P) * dt
+        human = human_capsules(cfg.human, t, inputs.phase)
+        sup = supervisor.check(
+            sup,
+            t,
+            data.qpos,
+            data.qvel,
+            inputs.model,
+            nominal,
+            inputs.path,
+            human,
+            scfg,
+            cfg.stop_time,
+            sfcfg,
+        )
+
+        def plant_step(c2, j):
+            data, acc = c2
+            tj = (k * P + j) * dt
+            tm = supervisor.reference_timing(sup, tj, scfg)
+            q_ref, qd_ref, qdd_ref = joint_state(inputs.path, tm)
+            tau, demand = plant_mod.control(
+                nominal, pcfg, data.qpos, data.qvel, q_ref, qd_ref, qdd_ref
+            )
+            hum = human_capsules(cfg.human, tj, inputs.phase)
+            clear = jnp.min(safety.clearance(nominal, sfcfg, data.qpos, r_v, hum))
+            moving = tm.gamma_dot > 0
+            acc = _Acc(
+                max_ratio=jnp.maximum(acc.max_ratio, jnp.abs(demand) / nominal.tau_max),
+                saturations=acc.saturations
+                + jnp.any(jnp.abs(demand) > nominal.tau_max).astype(jnp.int32),
+                max_error=jnp.maximum(acc.max_error, jnp.max(jnp.abs(q_ref - data.qpos))),
+                min_clearance=jnp.where(
+                    moving, jnp.minimum(acc.min_clearance, clear), acc.min_clearance
+                ),
+            )
+            data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
+            return (data, acc), tau
+
+        (data, acc), taus = jax.lax.scan(plant_step, (data, acc), jnp.arange(P))
+        tm = supervisor.reference_timing(sup, t, scfg)
+        rec = dict(
+            t=t,
+            gamma=tm.gamma,
+            mode=sup.mode,
+            q=data.qpos,
+            tau=taus[-1],
+            ts=sup.ts,
+            radii=sup.radii,
+        )
+        return (data, sup, acc), rec
+
+    return jax.lax.scan(period, carry, ks)
+
+
+def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
+    n = jnp.maximum(sup.n_moving, 1)
+    return RunMetrics(
+        ts_ms=1e3 * sup.sum_ts / n,
+        r_sz=sup.sum_radii / n,
+        t_time_s=sup.t_done,
+        r_stops=sup.n_stops,
+        n_infeasible=sup.n_infeasible,
+        max_ratio=acc.max_ratio,
+        saturations=acc.saturations,
+        max_error=acc.max_error,
+        min_clearance=acc.min_clearance,
+        done=sup.mode == supervisor.DONE,
+    )
+
+
+def _pad(x, total):
+    pad = total - x.shape[0]
+    if pad == 0:
+        return x
+    return jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)], axis=0)
+
+
+def simulate(
+    inputs: RunInputs,
+    nominal: RobotModel,
+    cfg: SimConfig | None = None,
+    devices=None,
+    progress: Callable[[float, int, int], None] | None = None,
+):
+    """Simulates a batch of runs; returns (RunMetrics batched over runs, record or None).
+
+    inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
+    zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
+    the run axis over (default ``jax.devices()``). progress(t_sim, n_done, n_runs) is
+    called after every chunk. The record (``cfg.record_every`` > 0) is a dict of numpy
+    arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii.
+    """
+    cfg = SimConfig() if cfg is None else cfg
+    safety.check_zones(nominal, cfg.safety)
+    R = int(jax.tree.leaves(inputs)[0].shape[0])
+    t_n = float(inputs.path.segment_time[0]) * (inputs.path.waypoints.shape[1] - 1)
+    if abs(t_n - cfg.supervisor.t_n) > 1e-9:
+        raise ValueError(f"supervisor.t_n = {cfg.supervisor.t_n} s but the tasks last {t_n} s")
+    devices = list(jax.devices()) if devices is None else list(devices)
+    D = len(devices)
+    total = math.ceil(R / D) * D
+    mesh = Mesh(np.array(devices), ("runs",))
+    batched = NamedSharding(mesh, PartitionSpec("runs"))
+    replicated = NamedSharding(mesh, PartitionSpec())
+    inputs = jax.tree.map(lambda x: jax.device_put(_pad(jnp.asarray(x), total), batched), inputs)
+    pl = plant_mod.make_plant(nominal, cfg.plant)
+    nominal = jax.device_put(nominal, replicated)
+
+    def init(inp):
+        fields = plant_mod.run_fields(pl, inp.true)
+        data = plant_mod.init_data(pl, inp.path.waypoints[0])
+        sup = supervisor.init_state(cfg.safety.n_zones, cfg.stop_time.t_wc)
+        n = nominal.n
+        acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf))
+        return fields, (data, sup, acc)
+
+    fields, carry = jax.jit(jax.vmap(init))(inputs)
+    # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed leaf
+    # in the first carry would make the second call retrace).
+    carry = jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), carry)
+    checks_per_chunk = max(1, round(cfg.chunk_s / cfg.check_dt))
+    n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
+
+    @jax.jit
+    def run_chunk(carry, fields, inputs, k0):
+        ks = k0 + jnp.arange(checks_per_chunk)
+        return jax.vmap(lambda c, f, i: _chunk(c, ks, i, f, nominal, pl, cfg))(
+            carry, fields, inputs
+        )
+
+    records = []
+    k0 = 0
+    while k0 < n_checks:
+        carry, rec = run_chunk(carry, fields, inputs, jnp.int32(k0))
+        k0 += checks_per_chunk
+        if cfg.record_every:
+            records.append(jax.tree.map(lambda x: np.asarray(x)[:R, :: cfg.record_every], rec))
+        n_done = int(jnp.sum(carry[1].mode[:R] == supervisor.DONE))
+        if progress is not None:
+            progress(k0 * cfg.check_dt, n_done, R)
+        if n_done == R:
+            break
+    metrics = jax.vmap(_metrics)(carry[1], carry[2])
+    metrics = jax.tree.map(lambda x: np.asarray(x)[:R], metrics)
+    record = None
+    if records:
+        record = {k: np.concatenate([r[k] for r in records], axis=1) for k in records[0]}
+    return metrics, record
