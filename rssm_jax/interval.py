@@ -61,12 +61,33 @@ def rounding_enabled() -> bool:
     return _ROUNDING[0]
 
 
+# XLA's CPU backend flushes subnormal results to zero and reads subnormal operands as zero
+# (FTZ and DAZ, comparisons included), so an operation can be off by up to ``tiny`` (the
+# smallest normal) absolutely, which one ulp does not cover near zero: _down/_up widen by
+# ``tiny`` besides the ulp. Their results are then never subnormal under FTZ/DAZ (a
+# subnormal nextafter(x) is read as 0, so 0 becomes -tiny or +tiny; a result in (-tiny,
+# tiny) flushes to 0 only where 0 still bounds the exact value), and without FTZ/DAZ
+# (GPU float64) subnormals are exact anyway. The constructors widen subnormal endpoints
+# given by the caller (_flush_out).
 def _down(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, -jnp.inf) if _ROUNDING[0] else x
+    return jnp.nextafter(x, -jnp.inf) - _tiny(x) if _ROUNDING[0] else x
 
 
 def _up(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, jnp.inf) if _ROUNDING[0] else x
+    return jnp.nextafter(x, jnp.inf) + _tiny(x) if _ROUNDING[0] else x
+
+
+def _flush_out(lo: jax.Array, hi: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Subnormal endpoints widened outward to 0 or +-tiny, which the CPU reads as they are."""
+    t = _tiny(lo)
+
+    def subnormal(x):  # by the bits: a comparison with 0 would read a subnormal as 0
+        bits = jax.lax.bitcast_convert_type(jnp.abs(x), jnp.dtype(f"int{8 * x.dtype.itemsize}"))
+        return (jnp.abs(x) < t) & (bits != 0)
+
+    lo = jnp.where(subnormal(lo), jnp.where(jnp.signbit(lo), -t, 0.0), lo)
+    hi = jnp.where(subnormal(hi), jnp.where(jnp.signbit(hi), 0.0, t), hi)
+    return lo, hi
 
 
 def _eps(x: jax.Array) -> jax.Array:
@@ -81,10 +102,18 @@ def _tiny(x: jax.Array) -> jax.Array:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Interval:
-    """A box ``[lo, hi]`` of arrays of equal shape (any shape, any float dtype)."""
+    """A box ``[lo, hi]`` of arrays of equal shape (any shape, any float dtype).
+
+    Build one with :meth:`create` or :func:`as_interval`, which widen subnormal endpoints
+    (see :func:`_flush_out`); ``Interval(lo, hi)`` takes the arrays as they are.
+    """
 
     lo: jax.Array
     hi: jax.Array
+
+    # NumPy would otherwise try ``ndarray * Interval`` elementwise, iterating the interval
+    # (whose indexing never ends); this makes it defer to Interval.__rmul__ and the like.
+    __array_ufunc__ = None
 
     # -- construction and views ------------------------------------------------
     @staticmethod
@@ -104,7 +133,7 @@ class Interval:
                     f"Interval: lo > hi (or NaN) at index {idx}: "
                     f"lo={float(lo[idx])!r}, hi={float(hi[idx])!r}; need lo <= hi"
                 )
-        return Interval(lo, hi)
+        return Interval(*_flush_out(lo, hi))
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -120,7 +149,14 @@ class Interval:
 
     @property
     def mid(self) -> jax.Array:
-        return 0.5 * self.lo + 0.5 * self.hi
+        # Not 0.5 * lo + 0.5 * hi: under jit XLA factors that into (lo + hi) * 0.5, which
+        # overflows for huge endpoints of one sign; there hi - lo cannot overflow.
+        s = self.lo + self.hi
+        return jnp.where(
+            jnp.isinf(s) & jnp.isfinite(self.hi - self.lo),
+            self.lo + (self.hi - self.lo) * 0.5,
+            s * 0.5,
+        )
 
     @property
     def rad(self) -> jax.Array:
@@ -191,13 +227,16 @@ class Interval:
             )
             lo, hi = jnp.min(p, axis=0), jnp.max(p, axis=0)
             if _ROUNDING[0]:
-                lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
+                lo, hi = _no_nan(_down(lo - _tiny(lo)), _up(hi + _tiny(hi)))
             return Interval(lo, hi)
         other = jnp.asarray(other)
         a, b = self.lo * other, self.hi * other
         lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
         if _ROUNDING[0]:
-            lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
+            # A subnormal ``other`` is read as 0 on CPU, where the product is |x| * tiny:
+            # widen by tiny * (1 + |x|) (t * |x| < tiny flushes to 0, but tiny covers it).
+            e = _tiny(lo) * (1 + abs_max(self))
+            lo, hi = _no_nan(_down(lo - e), _up(hi + e))
         return Interval(lo, hi)
 
     __rmul__ = __mul__
@@ -212,12 +251,21 @@ class Interval:
         return isum(self, axis)
 
 
+def _no_nan(lo: jax.Array, hi: jax.Array) -> tuple[jax.Array, jax.Array]:
+    # An endpoint product 0 * inf (infinite endpoints come from overflow) is NaN in IEEE
+    # arithmetic, and so is inf - inf in sums: such a bound is -inf or +inf.
+    return jnp.where(jnp.isnan(lo), -jnp.inf, lo), jnp.where(jnp.isnan(hi), jnp.inf, hi)
+
+
 def _div_real(x: Interval, d) -> Interval:
     d = jnp.asarray(d)
     a, b = x.lo / d, x.hi / d
     lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
     if _ROUNDING[0]:
         lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
+        # A zero or subnormal divisor (read as 0 on CPU) gives the whole line, not inf/NaN.
+        small = ~(jnp.abs(d) >= _tiny(lo))
+        lo, hi = jnp.where(small, -jnp.inf, lo), jnp.where(small, jnp.inf, hi)
     return Interval(lo, hi)
 
 
@@ -226,7 +274,7 @@ def as_interval(x) -> Interval:
     if isinstance(x, Interval):
         return x
     x = jnp.asarray(x, dtype=jnp.result_type(x, float))
-    return Interval(x, x)
+    return Interval(*_flush_out(x, x))
 
 
 def point(x) -> Interval:
@@ -263,9 +311,13 @@ def isum(x, axis=None):
             gamma = (n - 1) * u / (1 - (n - 1) * u)
             err_lo = gamma * jnp.sum(jnp.abs(x.lo), axis=axis)
             err_hi = gamma * jnp.sum(jnp.abs(x.hi), axis=axis)
-            # The error terms are themselves rounded: a relative 2u margin covers them.
-            lo = lo - err_lo * (1 + 4 * u)
-            hi = hi + err_hi * (1 + 4 * u)
+            # The error terms are themselves rounded: a relative 2u margin covers them; and
+            # with underflow each addition may lose up to tiny (flushed to 0 on CPU).
+            t = n * _tiny(lo)
+            # A sum that overflowed the wrong way (lo to +inf, hi to -inf; NaN from
+            # inf - inf) bounds nothing: that side becomes infinite.
+            lo = jnp.where(lo < jnp.inf, lo - (err_lo * (1 + 4 * u) + t), -jnp.inf)
+            hi = jnp.where(hi > -jnp.inf, hi + (err_hi * (1 + 4 * u) + t), jnp.inf)
         lo, hi = _down(lo), _up(hi)
     return Interval(lo, hi)
 
@@ -302,8 +354,13 @@ def matvec(A, x):
             u = _eps(c) / 2
             gamma = (k + 2) * u / (1 - (k + 2) * u)
             err = gamma * _rmatvec(absA, jnp.abs(m) + r)
-            rad = (rad + err) * (1 + 4 * u) + _tiny(c)
-        return Interval(_down(c - rad), _up(c + rad))
+            # Underflow: each of the k products and k - 1 additions of c and of rad may
+            # lose up to tiny (flushed to 0 on CPU), and a subnormal entry of A reads as 0.
+            s = jnp.sum(jnp.abs(m) + r, axis=-1, keepdims=True)
+            rad = (rad + err) * (1 + 4 * u) + _tiny(c) * (4 * k + 2 * s)
+            # (overflow gives inf - inf = NaN in c or c -+ rad)
+            return Interval(*_no_nan(_down(c - rad), _up(c + rad)))
+        return Interval(c - rad, c + rad)
     if not isinstance(A, Interval) and not isinstance(x, Interval):
         return _rmatvec(A, x)
     return isum(_mul(A, _expand(x, -2)), axis=-1)
@@ -371,11 +428,15 @@ def cos(x):
     ca, cb = jnp.cos(x.lo), jnp.cos(x.hi)
     lo, hi = jnp.minimum(ca, cb), jnp.maximum(ca, cb)
     # A maximum at 2πk or a minimum at π + 2πk inside [lo, hi]; the k test is done with a
-    # small slack so that rounding of x / 2π can only add a crest, never drop one.
-    k_max = jnp.ceil(x.lo / two_pi - 1e-12)
+    # small slack so that rounding of x / 2π can only add a crest, never drop one. The
+    # slack is relative too: lo - π rounds by up to half an ulp of lo, more than the 1e-12
+    # once |lo| > ~1e4, and from |lo| ~ 1e9 the minima so dropped (up to an ulp of lo
+    # from lo) cost more than the rounding margin below.
+    q_max, q_min = x.lo / two_pi, (x.lo - jnp.pi) / two_pi
+    k_max = jnp.ceil(q_max - 1e-12 - 1e-15 * jnp.abs(q_max))
     slack = 1e-12 * (1.0 + jnp.abs(x.hi))
     has_max = k_max * two_pi <= x.hi + slack
-    k_min = jnp.ceil((x.lo - jnp.pi) / two_pi - 1e-12)
+    k_min = jnp.ceil(q_min - 1e-12 - 1e-15 * jnp.abs(q_min))
     has_min = k_min * two_pi + jnp.pi <= x.hi + slack
     full = (x.hi - x.lo) >= two_pi
     hi = jnp.where(has_max | full, 1.0, hi)
