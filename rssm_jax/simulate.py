@@ -17,6 +17,7 @@ the device count), so the same code runs on one CPU, several forced host devices
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 
@@ -178,6 +179,13 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
     return jax.lax.scan(period, carry, ks)
 
 
+@functools.partial(jax.jit, static_argnames=("cfg", "checks"))
+def _run_chunk(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
+    """``checks`` supervisor periods of every run from check k0 (one compile per config)."""
+    ks = k0 + jnp.arange(checks)
+    return jax.vmap(lambda c, f, i: _chunk(c, ks, i, f, nominal, pl, cfg))(carry, fields, inputs)
+
+
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
     n = jnp.maximum(sup.n_moving, 1)
     return RunMetrics(
@@ -229,7 +237,8 @@ def simulate(
     batched = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
     inputs = jax.tree.map(lambda x: jax.device_put(_pad(jnp.asarray(x), total), batched), inputs)
-    pl = plant_mod.make_plant(nominal, cfg.plant)
+    # mjx.put_model commits the model to the default device: replicate it over the mesh.
+    pl = jax.device_put(plant_mod.make_plant(nominal, cfg.plant), replicated)
     nominal = jax.device_put(nominal, replicated)
 
     def init(inp):
@@ -247,17 +256,19 @@ def simulate(
     checks_per_chunk = max(1, round(cfg.chunk_s / cfg.check_dt))
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
 
-    @jax.jit
-    def run_chunk(carry, fields, inputs, k0):
-        ks = k0 + jnp.arange(checks_per_chunk)
-        return jax.vmap(lambda c, f, i: _chunk(c, ks, i, f, nominal, pl, cfg))(
-            carry, fields, inputs
-        )
-
     records = []
     k0 = 0
     while k0 < n_checks:
-        carry, rec = run_chunk(carry, fields, inputs, jnp.int32(k0))
+        carry, rec = _run_chunk(
+            carry,
+            fields,
+            inputs,
+            jax.device_put(jnp.int32(k0), replicated),
+            nominal,
+            pl,
+            cfg,
+            checks_per_chunk,
+        )
         k0 += checks_per_chunk
         if cfg.record_every:
             records.append(jax.tree.map(lambda x: np.asarray(x)[:R, :: cfg.record_every], rec))

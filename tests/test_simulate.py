@@ -1,0 +1,136 @@
+"""The MJX closed loop: tracking, stops near a parked human, sharding and determinism."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rssm_jax import simulate as sim
+from rssm_jax.human import HumanConfig
+from rssm_jax.robot import Uncertainty, panda, param_box, sample_params
+from rssm_jax.stoptime import StopTimeConfig
+from rssm_jax.supervisor import SupervisorConfig
+from rssm_jax.trajectory import TaskConfig, random_task
+
+# Short tasks (one 2 s segment) and a coarse solver keep each rollout cheap on 2 cores.
+TASK = TaskConfig(n_waypoints=1, segment_time=2.0)
+T_N = 2.0
+STOP = StopTimeConfig(grid=8, samples=6, newton_iters=3)
+
+
+def _inputs(runs, payload=0.5, seed=0, nominal_true=False):
+    robot = panda()
+    box = param_box(robot, Uncertainty(payload_mass=(0.0, payload)))
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    # Eager draws: random_task raises if no candidate meets the limits.
+    drawn = [random_task(k, robot, box, TASK) for k in jax.random.split(k1, runs)]
+    paths = jax.tree.map(lambda *x: jnp.stack(x), *drawn)
+    if nominal_true:
+        trues = jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), robot)
+    else:
+        trues = jax.vmap(lambda k: sample_params(k, box))(jax.random.split(k2, runs))
+    boxes = jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), box)
+    phases = jnp.linspace(0.0, 10.0, runs, endpoint=False)
+    return robot, sim.RunInputs(paths, trues, phases, boxes)
+
+
+def _cfg(human, horizon=4.0):
+    return sim.SimConfig(
+        horizon_s=horizon,
+        chunk_s=1.0,
+        stop_time=STOP,
+        human=human,
+        supervisor=SupervisorConfig(t_n=T_N),
+    )
+
+
+FAR = HumanConfig(distance=3.0)
+
+
+def test_far_human_no_stops_and_tracks():
+    robot, inputs = _inputs(2, nominal_true=True)
+    m, rec = sim.simulate(
+        inputs,
+        robot,
+        sim.SimConfig(
+            horizon_s=4.0,
+            stop_time=STOP,
+            human=FAR,
+            supervisor=SupervisorConfig(t_n=T_N),
+            record_every=4,
+        ),
+    )
+    assert np.all(m.done) and np.all(m.r_stops == 0)
+    # T-TIME is t_n, up to the 5 ms check at which γ = 1 is seen.
+    np.testing.assert_allclose(m.t_time_s, T_N, atol=0.0101)
+    # True robot = nominal: tracking to the integrator's error (1e-4 rad ~ 0.1 mm at 1 m).
+    assert np.all(m.max_error < 1e-4), m.max_error
+    assert np.all(m.saturations == 0) and np.all(m.n_infeasible == 0)
+    assert np.all((m.ts_ms > 5.0) & (m.ts_ms < 500.0))
+    # The record reaches the last waypoint.
+    assert rec["gamma"][:, -1].min() == 1.0
+    np.testing.assert_allclose(rec["q"][:, -1], inputs.path.waypoints[:, -1], atol=1e-3)
+
+
+def test_parked_human_stops_robot_and_keeps_clearance():
+    robot, inputs = _inputs(2)
+    # Parked in the reach of both tasks, clear of their start poses.
+    parked = HumanConfig(speed=0.0, distance=0.7)
+    m, _ = sim.simulate(inputs, robot, _cfg(parked))
+    assert np.all(m.r_stops >= 1), m.r_stops
+    # Never closer than r_v + r_h while the reference moves.
+    assert np.all(m.min_clearance > 0.0), m.min_clearance
+
+
+def test_same_seed_is_bit_identical():
+    robot, inputs = _inputs(2, seed=3)
+    a, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
+    b, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
+    for k in a.__dict__:
+        np.testing.assert_array_equal(a.__dict__[k], b.__dict__[k], err_msg=k)
+
+
+def test_horizon_shorter_than_task_is_an_error():
+    with pytest.raises(ValueError, match="horizon_s"):
+        sim.SimConfig(horizon_s=1.0, supervisor=SupervisorConfig(t_n=T_N))
+
+
+SHARDED = textwrap.dedent(
+    """
+    import rssm_jax, jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    import test_simulate as ts
+    from rssm_jax import simulate as sim
+    from rssm_jax.human import HumanConfig
+    assert len(jax.devices()) == 2, jax.devices()
+    robot, inputs = ts._inputs(3, seed=5)
+    one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1])
+    two, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()))
+    # Counts and flags exactly; real metrics to 1e-12: the per-device batch shape changes
+    # XLA's vectorisation and so the last bits of float sums (seen: 8e-16).
+    for k in ("r_stops", "n_infeasible", "saturations", "done"):
+        np.testing.assert_array_equal(one.__dict__[k], two.__dict__[k], err_msg=k)
+    for k in ("ts_ms", "r_sz", "t_time_s", "max_ratio", "max_error", "min_clearance"):
+        np.testing.assert_allclose(one.__dict__[k], two.__dict__[k], rtol=1e-12, atol=1e-15,
+                                   err_msg=k)
+    print("identical", one.r_stops.tolist())
+    """
+)
+
+
+def test_sharded_and_unsharded_batches_agree():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+    ).strip()
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__), env.get("PYTHONPATH", "")])
+    out = subprocess.run(
+        [sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "identical" in out.stdout
