@@ -42,7 +42,7 @@ import jax.numpy as jnp
 
 from rssm_jax import interval as iv
 from rssm_jax.interval import Interval
-from rssm_jax.robot import ParamBox, RobotModel, inertial_pi
+from rssm_jax.robot import ParamBox, RobotModel, _payload_pi, inertial_pi
 
 __all__ = ["rnea", "ia_rnea", "regressor", "friction", "ia_friction", "METHODS", "kinematics"]
 
@@ -377,6 +377,11 @@ def _unit_pi_quadratic(Y):
     return Y[..., 0], b, Q
 
 
+def _quad(Q, x):
+    """xᵀ Q x per (i, j): Q (i, j, 3, 3), x (j, 3); elementwise, which XLA fuses."""
+    return jnp.sum(Q * x[None, :, :, None] * x[None, :, None, :], axis=(-1, -2))
+
+
 def _regressor_tau(box: ParamBox, q, qd, qdd):
     """Σ_j m_j φ_ij(c_j) + Y_I,ij · I_c,j over the original (m, c, I_c) box.
 
@@ -396,31 +401,49 @@ def _regressor_tau(box: ParamBox, q, qd, qdd):
     Qc0 = iv.matvec(Q, c0[None])
     phi0 = Y0 + iv.dot(b, c0[None]) + iv.dot(Qc0, c0[None])
     grad = b + 2.0 * Qc0
-    rad = jnp.sum(iv.abs_max(grad) * r[None], -1) + jnp.einsum(
-        "ijkl,jk,jl->ij", iv.abs_max(Q), r, r
-    )
+    rad = jnp.sum(iv.abs_max(grad) * r[None], -1) + _quad(iv.abs_max(Q), r)
     if iv.rounding_enabled():
         eps = jnp.finfo(rad.dtype).eps
         mag = (
             iv.abs_max(Y0)
             + jnp.sum(iv.abs_max(b) * jnp.abs(c0[None]), -1)
-            + jnp.einsum("ijkl,jk,jl->ij", iv.abs_max(Q), jnp.abs(c0), jnp.abs(c0))
+            + _quad(iv.abs_max(Q), jnp.abs(c0))
         )
         # φ(c0) and the radius are float sums of ~20 terms when Y is real.
         rad = rad * (1 + 16 * eps) + 32 * eps * mag + jnp.finfo(rad.dtype).tiny
-    phi = iv.as_interval(phi0)
-    phi = Interval(phi.lo - rad, phi.hi + rad)
-    phi = Interval(iv._down(phi.lo), iv._up(phi.hi))
-    mass_term = box.mass[None, :] * phi  # (i, j)
     I = box.inertia
     Ivec = iv.stack([I[:, 0, 0], I[:, 0, 1], I[:, 0, 2], I[:, 1, 1], I[:, 1, 2], I[:, 2, 2]], -1)
-    inertia_term = iv.dot(Y[..., 4:10], Ivec[None])  # (i, j)
     mask = (jnp.arange(n)[:, None] <= jnp.arange(n)[None, :]).astype(float)
-    tau = iv.isum((mass_term + inertia_term) * mask, axis=-1)
-    from rssm_jax.robot import _payload_pi
-
     unit_payload = _payload_pi(robot, jnp.asarray(1.0), box.payload_com, box.payload_gyration)
-    return tau + box.payload_mass * iv.dot(Y[:, n - 1, :], unit_payload)
+    if isinstance(Y, Interval):
+        phi = iv.as_interval(phi0)
+        phi = Interval(iv._down(phi.lo - rad), iv._up(phi.hi + rad))
+        mass_term = box.mass[None, :] * phi  # (i, j)
+        inertia_term = iv.dot(Y[..., 4:10], Ivec[None])  # (i, j)
+        tau = iv.isum((mass_term + inertia_term) * mask, axis=-1)
+        return tau + box.payload_mass * iv.dot(Y[:, n - 1, :], unit_payload)
+    # Real Y (point states): the whole sum in centre-radius form in plain floats, widened
+    # once at the end by an a-priori bound on its rounding (no per-operation nextafter).
+    # m φ ∈ m_c φ0 ± (|m_c| ρ + m_r (|φ0| + ρ)) for m = m_c ± m_r, φ = φ0 ± ρ.
+    m_c, m_r = box.mass.mid[None, :], box.mass.rad[None, :]
+    I_c, I_r = Ivec.mid[None], Ivec.rad[None]
+    YI = Y[..., 4:10]
+    mid_j = m_c * phi0 + jnp.sum(YI * I_c, -1)
+    rad_j = jnp.abs(m_c) * rad + m_r * (jnp.abs(phi0) + rad) + jnp.sum(jnp.abs(YI) * I_r, -1)
+    yp = jnp.sum(Y[:, n - 1, :] * unit_payload, -1)
+    p_c, p_r = box.payload_mass.mid, box.payload_mass.rad
+    mid = jnp.sum(mid_j * mask, -1) + p_c * yp
+    radius = jnp.sum(rad_j * mask, -1) + p_r * jnp.abs(yp)
+    if iv.rounding_enabled():
+        eps = jnp.finfo(mid.dtype).eps
+        terms = n * 8 + 12  # float operations along the longest chain of each sum
+        mag = (
+            jnp.sum((jnp.abs(m_c * phi0) + jnp.sum(jnp.abs(YI * I_c), -1)) * mask, -1)
+            + jnp.abs(p_c * yp)
+            + radius
+        )
+        radius = radius + terms * eps * mag + n * jnp.finfo(mid.dtype).tiny
+    return Interval(iv._down(mid - radius), iv._up(mid + radius))
 
 
 def ia_rnea(box: ParamBox, q, qd, qdd, method: str = "regressor") -> Interval:
