@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 # XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
 # (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
 
-.PHONY: install test lint bench table1 wheelhouse clean
+.PHONY: install test lint bench bench-sim table1 sweep quick wheelhouse clean
 
 install: $(STAMP)
 
@@ -25,9 +25,19 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/dynamics.py
 
+bench-sim: $(STAMP)
+	$(BIN)/python benchmarks/simulate.py --runs 20
+
+# The paper's Table 1: 100 runs x 7 payload bounds (hours on a 2-core CPU; see README).
 table1: $(STAMP)
-	@echo "make table1: the closed-loop study (issues 4 and 5) is not built yet; nothing was run." >&2
-	@exit 2
+	$(BIN)/python -m rssm_jax run configs/table1.toml
+
+quick: $(STAMP)
+	$(BIN)/python -m rssm_jax run configs/quick.toml
+
+sweep: $(STAMP)
+	@test -n "$(CONFIG)" || { echo "usage: make sweep CONFIG=configs/NAME.toml" >&2; exit 2; }
+	$(BIN)/python -m rssm_jax run $(CONFIG)
 
 # cp312 manylinux wheels of what the GPU image lacks, for an offline node (see README).
 wheelhouse: $(STAMP)

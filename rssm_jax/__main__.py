@@ -1,0 +1,3 @@
+from rssm_jax.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,263 @@
+"""Run a study config: tasks, runs × payload bounds, chunks, a resumable store, provenance.
+
+Layout of ``out_dir`` (default ``results/<study.name>``):
+
+``chunks/chunk_XXXX.json``
+    the per-run metrics of one chunk of runs, written atomically (temp file + rename)
+    with the config hash; a restarted study skips the chunks already there for the same
+    hash, so nothing computed is lost to a crash.
+``runs.csv``, ``summary.csv``, ``table1.md``, ``table1.tex``, ``provenance.json``
+    written (atomically) once every chunk is done.
+
+Seeds: run r's task and human phase come from ``fold_in(seed, r)`` and are the same for
+every payload bound; its true robot is drawn inside that bound's box. Tasks are checked
+against the widest box of the study (DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rssm_jax import simulate as sim
+from rssm_jax.config import ConfigError, StudyConfig
+from rssm_jax.robot import panda, param_box, sample_params
+from rssm_jax.trajectory import sample_task
+
+__all__ = ["PAPER_TABLE1", "run_study", "summarise", "table1_markdown", "table1_latex"]
+
+# Table 1 of the paper (means), bounds 0.00 ... 1.50 kg.
+PAPER_BOUNDS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
+PAPER_TABLE1 = {
+    "ts_ms": (35.5, 38.4, 41.4, 44.8, 46.6, 48.4, 50.7),
+    "r_sz_1": (0.177, 0.180, 0.184, 0.188, 0.190, 0.192, 0.195),
+    "r_sz_2": (0.179, 0.183, 0.187, 0.191, 0.193, 0.195, 0.198),
+    "r_sz_3": (0.181, 0.185, 0.189, 0.193, 0.196, 0.198, 0.200),
+    "r_sz_4": (0.183, 0.186, 0.190, 0.195, 0.197, 0.199, 0.202),
+    "t_time_s": (19.5, 19.8, 20.2, 20.4, 21.0, 22.3, 23.3),
+    "r_stops": (10.3, 11.1, 11.9, 12.3, 13.8, 16.1, 18.1),
+}
+ROWS = (
+    ("ts_ms", "t_s [ms]", 1),
+    ("r_sz_1", "r_sz,1 [m]", 3),
+    ("r_sz_2", "r_sz,2 [m]", 3),
+    ("r_sz_3", "r_sz,3 [m]", 3),
+    ("r_sz_4", "r_sz,4 [m]", 3),
+    ("t_time_s", "T-TIME [s]", 1),
+    ("r_stops", "R-STOPS [no.]", 1),
+)
+
+
+def _atomic_write(path: str, text: str) -> None:
+    d = os.path.dirname(path) or "."
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp_")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _tasks(cfg: StudyConfig, robot, runs: int):
+    """Paths (runs,) drawn under the widest box, identical for every payload bound."""
+    widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
+    keys = jax.vmap(lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r))(
+        jnp.arange(runs)
+    )
+    draw = jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))(keys)
+    bad = np.flatnonzero(~np.asarray(draw.valid))
+    if bad.size:
+        raise ConfigError(
+            f"task: no valid task for runs {bad[:10].tolist()} (velocity/torque limits under "
+            "the widest box); lower study.payload_bounds or the uncertainty"
+        )
+    return draw.path, keys
+
+
+def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
+    box = param_box(robot, cfg.uncertainty(bound))
+    ks = keys[runs]
+    trues = jax.vmap(lambda k: sample_params(jax.random.fold_in(k, 1), box))(ks)
+    cycle = cfg["human"]["cycle_s"]
+    phases = jax.vmap(lambda k: jax.random.uniform(jax.random.fold_in(k, 2), (), maxval=cycle))(ks)
+    n = ks.shape[0]
+    if cfg["study"]["planning"] == "ia_rnea":
+        model = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), box)
+    else:
+        model = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), robot)
+    path = jax.tree.map(lambda x: x[runs], paths)
+    return sim.RunInputs(path, trues, phases, model)
+
+
+def _metrics_rows(m: sim.RunMetrics, bound: float, runs: range) -> list[dict]:
+    rows = []
+    for k, r in enumerate(runs):
+        row = dict(payload_bound_kg=bound, run=r, ts_ms=float(m.ts_ms[k]))
+        for z in range(m.r_sz.shape[1]):
+            row[f"r_sz_{z + 1}"] = float(m.r_sz[k, z])
+        row["t_time_s"] = float(m.t_time_s[k])
+        row["r_stops"] = int(m.r_stops[k])
+        row["n_infeasible"] = int(m.n_infeasible[k])
+        for j in range(m.max_ratio.shape[1]):
+            row[f"max_ratio_{j + 1}"] = float(m.max_ratio[k, j])
+        row["saturations"] = int(m.saturations[k])
+        row["max_error_rad"] = float(m.max_error[k])
+        row["min_clearance_m"] = float(m.min_clearance[k])
+        row["done"] = bool(m.done[k])
+        rows.append(row)
+    return rows
+
+
+def run_study(
+    cfg: StudyConfig,
+    out_dir: str | None = None,
+    devices=None,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """Runs (or resumes) every chunk of ``cfg`` and writes the artefacts; returns the
+    provenance dict. ``progress`` receives one line per chunk event."""
+    say = progress or (lambda s: None)
+    out_dir = out_dir or os.path.join("results", cfg.name)
+    chunk_dir = os.path.join(out_dir, "chunks")
+    digest = cfg.digest()
+    t0 = time.perf_counter()
+    robot = panda()
+    R = cfg["study"]["runs"]
+    bounds = cfg["study"]["payload_bounds"]
+    per = cfg["study"]["chunk_runs"] or R
+    simcfg = cfg.sim()
+    paths, keys = _tasks(cfg, robot, R)
+    say(f"{R} tasks drawn ({time.perf_counter() - t0:.1f} s)")
+    rows = []
+    chunk = 0
+    for b in bounds:
+        for start in range(0, R, per):
+            runs = range(start, min(R, start + per))
+            path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
+            chunk += 1
+            if os.path.exists(path):
+                with open(path) as fh:
+                    saved = json.load(fh)
+                if saved.get("config_sha256") == digest:
+                    rows += saved["rows"]
+                    say(f"payload {b} kg runs {runs.start}-{runs.stop - 1}: resumed from {path}")
+                    continue
+            inputs = _inputs(cfg, robot, paths, keys, b, slice(runs.start, runs.stop))
+            tc = time.perf_counter()
+
+            def tick(t_sim, n_done, n, b=b, runs=runs, tc=tc):
+                say(
+                    f"payload {b} kg runs {runs.start}-{runs.stop - 1}: simulated {t_sim:.1f} s, "
+                    f"{n_done}/{n} done, {time.perf_counter() - tc:.0f} s"
+                )
+
+            m, _ = sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick)
+            new = _metrics_rows(m, b, runs)
+            _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
+            rows += new
+    import pandas as pd
+
+    df = pd.DataFrame(rows).sort_values(["payload_bound_kg", "run"]).reset_index(drop=True)
+    summary = summarise(df)
+    _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
+    _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
+    _atomic_write(os.path.join(out_dir, "table1.md"), table1_markdown(summary))
+    _atomic_write(os.path.join(out_dir, "table1.tex"), table1_latex(summary))
+    dev = jax.devices()[0]
+    import mujoco
+
+    prov = dict(
+        study=cfg.name,
+        config=cfg.values,
+        config_sha256=digest,
+        device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
+        jax=jax.__version__,
+        mujoco=mujoco.__version__,
+        python=platform.python_version(),
+        XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
+        git_commit=_git_commit(),
+        wall_s=round(time.perf_counter() - t0, 1),
+    )
+    _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
+    return prov
+
+
+def summarise(df):
+    """Means per payload bound (columns) of the Table 1 metrics, plus run counts."""
+    cols = [k for k, _, _ in ROWS]
+    done = df[df["done"]]
+    g = df.groupby("payload_bound_kg")
+    out = g[cols[:-2] + ["r_stops"]].mean()
+    out["t_time_s"] = done.groupby("payload_bound_kg")["t_time_s"].mean()
+    out["runs"] = g.size()
+    out["done"] = g["done"].sum()
+    ratio_cols = [c for c in df.columns if c.startswith("max_ratio_")]
+    violated = df[ratio_cols].max(axis=1) > 1.0  # a demanded torque beyond its limit
+    out["violation_rate"] = violated.groupby(df["payload_bound_kg"]).mean()
+    return out
+
+
+def _pct(v, v0):
+    return 100.0 * (v - v0) / v0 if v0 else float("nan")
+
+
+def _table(summary, fmt_row, header):
+    bounds = list(summary.index)
+    paper = tuple(round(b, 2) for b in bounds) == PAPER_BOUNDS
+    lines = [header(bounds)]
+    for key, label, dec in ROWS:
+        vals = [summary.loc[b, key] for b in bounds]
+        lines.append(fmt_row(f"{label} (ours)", [f"{v:.{dec}f}" for v in vals]))
+        lines.append(fmt_row("  [%]", [""] + [f"{_pct(v, vals[0]):.1f}" for v in vals[1:]]))
+        if paper:
+            pv = PAPER_TABLE1[key]
+            lines.append(fmt_row(f"{label} (paper)", [f"{v:.{dec}f}" for v in pv]))
+            lines.append(fmt_row("  [%]", [""] + [f"{_pct(v, pv[0]):.1f}" for v in pv[1:]]))
+    return lines
+
+
+def table1_markdown(summary) -> str:
+    def header(bounds):
+        cols = " | ".join(f"{b:.2f}{'*' if i == 0 else ''}" for i, b in enumerate(bounds))
+        return f"| metric | {cols} |\n|---|" + "---|" * len(bounds)
+
+    lines = _table(summary, lambda lab, vals: f"| {lab} | " + " | ".join(vals) + " |", header)
+    note = (
+        "\n\nMeans over runs; % against the 0.00* column; T-TIME over runs that finished. "
+        f"Runs per bound: {int(summary['runs'].iloc[0])}.\n"
+    )
+    return "\n".join(lines) + note
+
+
+def table1_latex(summary) -> str:
+    def header(bounds):
+        cols = " & ".join(f"{b:.2f}{'$^*$' if i == 0 else ''}" for i, b in enumerate(bounds))
+        return (
+            "\\begin{tabular}{l" + "r" * len(bounds) + "}\n\\hline\n"
+            f"Bound of the maximum payload [kg] & {cols} \\\\\n\\hline"
+        )
+
+    def row(lab, vals):
+        lab = lab.replace("_", "\\_").replace("%", "\\%")
+        return f"{lab} & " + " & ".join(vals) + " \\\\"
+
+    lines = _table(summary, row, header)
+    return "\n".join(lines) + "\n\\hline\n\\end{tabular}\n"
