@@ -1,0 +1,559 @@
+"""The stop-time problem (paper eq. 9-10, DESIGN.md §5) and its batched solver.
+
+Given a path, the timing state (γ*, γ̇*, γ̈*) at t* and a dynamic model, the stop time T
+(s) is the shortest stop of the law of eq. 3 whose joint torques stay inside τ_max for
+every robot in the model, found as
+
+    minimise  w0 T + w1 |T − T_prev|   s.t.   m(T) <= 0,   T ∈ [t_min, t_wc],
+
+with the margin m(T) = max over the stop and the joints of max(|τ̲_i|, |τ̄_i|) / τ_max,i − 1,
+folded together with the no-reversal condition 4 v0 + a0 T >= 0 (:func:`stop_margin`).
+
+The model is a :class:`~rssm_jax.robot.ParamBox` (interval torques from ``ia_rnea``: the
+paper's Case 1) or a :class:`~rssm_jax.robot.RobotModel` (nominal point torques from
+``rnea``: the paper's Case 2). Two ways to check "along the whole stop":
+
+``samples``
+    K instants s_k = k / (K − 1) of the normalised stop time, endpoints included.
+``continuous``
+    K sub-intervals [k / K, (k + 1) / K] of it; γ, γ̇, γ̈ are enclosed over each, then
+    the path over the γ-range (Q, Q', Q'') and the torques over the interval states that
+    result: m(T) <= 0 certifies every instant of the stop. By default (``corners``) the
+    torque's affine dependence on (γ̇², γ̈) is bounded exactly at the four corners of
+    their box; ``corners=False`` is eq. 4 in plain interval arithmetic (looser).
+
+Solver (:func:`stop_time`), fixed work per call so that it jits and vmaps:
+
+1. grid: m on ``grid`` log-spaced T in [t_min, t_wc] and at T_prev;
+2. projected Newton on the sign-change brackets of the grid (the ``n_brackets`` whose
+   best possible objective is lowest): Newton steps on m = 0 in 1/T (where the dominant
+   inertial term ∝ 1/T is linear), the derivative from ``jax.jvp``, each step aimed
+   ``tol / 2`` past the root on the feasible side and projected into the bracket, with
+   bisection when a step leaves it; each bracket keeps its best feasible point;
+3. eq. 9 over all feasible candidates (refined bracket ends, feasible grid points,
+   T_prev when feasible), the best returned;
+4. nothing feasible: t_wc with ``feasible=False``.
+
+The returned T always has m(T) <= 0 (as computed, outward rounding on) when feasible.
+
+Bad input, documented: T <= 0, T_prev outside [t_min, t_wc], γ* outside [0, 1], γ̇* < 0,
+or a non-finite value in the state, T, T_prev or the path raise a ValueError naming it
+when the inputs are concrete (eager calls); under jit/vmap (tracers) no error can be
+raised and the result is NaN-free: :func:`stop_margin` gives +inf and :func:`stop_time`
+gives ``StopTimeResult(ts=t_wc, margin=+inf, feasible=False, iters=0)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rssm_jax import interval as iv
+from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, rnea
+from rssm_jax.interval import Interval
+from rssm_jax.robot import ParamBox, RobotModel, inertial_pi, pi_to_inertial
+from rssm_jax.trajectory import (
+    Path,
+    TimingState,
+    joint_state,
+    path_eval,
+    stop_timing,
+    stop_timing_enclosure,
+)
+
+__all__ = [
+    "StopTimeConfig",
+    "StopTimeResult",
+    "MODES",
+    "stop_margin",
+    "stop_objective",
+    "stop_time",
+    "valid_inputs",
+]
+
+MODES = ("samples", "continuous")
+
+
+def _static(**kw):
+    return dataclasses.field(metadata=dict(static=True), **kw)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class StopTimeConfig:
+    """Settings of the stop-time problem and solver (all static, so one jit per config).
+
+    grid: log-spaced T on [t_min, t_wc] (s) for the global search.
+    samples: K stop samples (``samples``) or sub-intervals (``continuous``).
+    newton_iters: margin evaluations (with derivative) per refined bracket.
+    tol: s; Newton aims tol / 2 past the root and stops once within tol of it.
+    w0, w1: weights of eq. 9. mode: "samples" or "continuous".
+    method: the ``ia_rnea`` method for a ParamBox model.
+    brackets: brackets refined; None picks 1 when w1 <= w0 (then eq. 9 increases with T
+      and only the lowest bracket can hold the optimum) and 2 otherwise (both sides of
+      T_prev).
+    """
+
+    grid: int = _static(default=32)
+    t_min: float = _static(default=0.005)
+    t_wc: float = _static(default=0.5)
+    samples: int = _static(default=16)
+    newton_iters: int = _static(default=4)
+    tol: float = _static(default=1e-4)
+    w0: float = _static(default=1.0)
+    w1: float = _static(default=0.1)
+    mode: str = _static(default="samples")
+    method: str = _static(default="regressor")
+    brackets: int | None = _static(default=None)
+    vectorize: bool = _static(default=False)
+    corners: bool = _static(default=True)
+
+    def __post_init__(self):
+        if self.grid < 2:
+            raise ValueError(f"StopTimeConfig.grid = {self.grid}; need >= 2")
+        if not (np.isfinite(self.t_min) and np.isfinite(self.t_wc) and 0 < self.t_min < self.t_wc):
+            raise ValueError(
+                f"StopTimeConfig: need 0 < t_min < t_wc (s), got t_min={self.t_min!r}, "
+                f"t_wc={self.t_wc!r}"
+            )
+        if self.samples < 2:
+            raise ValueError(f"StopTimeConfig.samples = {self.samples}; need >= 2")
+        if self.newton_iters < 0:
+            raise ValueError(f"StopTimeConfig.newton_iters = {self.newton_iters}; need >= 0")
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise ValueError(f"StopTimeConfig.tol = {self.tol!r}; need > 0 s")
+        if not (np.isfinite(self.w0) and self.w0 > 0 and np.isfinite(self.w1) and self.w1 >= 0):
+            raise ValueError(f"StopTimeConfig: need w0 > 0, w1 >= 0, got {self.w0}, {self.w1}")
+        if self.mode not in MODES:
+            raise ValueError(f"StopTimeConfig.mode = {self.mode!r}; one of {MODES}")
+        if self.method not in METHODS:
+            raise ValueError(f"StopTimeConfig.method = {self.method!r}; one of {METHODS}")
+        if self.brackets is not None and self.brackets < 1:
+            raise ValueError(f"StopTimeConfig.brackets = {self.brackets}; need >= 1 or None")
+
+    @property
+    def n_brackets(self) -> int:
+        b = self.brackets if self.brackets is not None else (1 if self.w1 <= self.w0 else 2)
+        return min(b, self.grid - 1)
+
+    def grid_points(self, dtype=jnp.float64) -> jax.Array:
+        """The (grid,) log-spaced stop times (s), exactly t_min first and t_wc last."""
+        j = jnp.arange(self.grid, dtype=dtype) / (self.grid - 1)
+        T = self.t_min * (self.t_wc / self.t_min) ** j
+        return T.at[0].set(self.t_min).at[-1].set(self.t_wc)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class StopTimeResult:
+    """ts: () s; margin: () m(ts) (<= 0 when feasible); feasible: () bool;
+    iters: () int, Newton/bisection evaluations spent over the refined brackets."""
+
+    ts: jax.Array
+    margin: jax.Array
+    feasible: jax.Array
+    iters: jax.Array
+
+
+# --------------------------------------------------------------------------------------
+# Input checks
+# --------------------------------------------------------------------------------------
+
+
+def _concrete(*xs) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
+
+
+def valid_inputs(path: Path, state: TimingState, T=None, ts_prev=None, cfg=None) -> jax.Array:
+    """() bool: the path is finite, 0 <= γ* <= 1, γ̇* >= 0, all finite, T > 0 (if given),
+    T_prev finite in [t_min, t_wc] (if given). jit-compatible."""
+    ok = jnp.all(jnp.isfinite(path.waypoints)) & jnp.isfinite(path.segment_time)
+    ok &= path.segment_time > 0
+    g, gd, gdd = state.gamma, state.gamma_dot, state.gamma_ddot
+    ok &= jnp.isfinite(g) & jnp.isfinite(gd) & jnp.isfinite(gdd)
+    ok &= (g >= 0.0) & (g <= 1.0) & (gd >= 0.0)
+    if T is not None:
+        ok &= jnp.isfinite(T) & (T > 0.0)
+    if ts_prev is not None:
+        ok &= jnp.isfinite(ts_prev) & (ts_prev >= cfg.t_min) & (ts_prev <= cfg.t_wc)
+    return ok
+
+
+def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
+    """Eager checks with messages; a no-op on tracers (see the module docstring)."""
+    if not _concrete(path, state, T, ts_prev):
+        return
+    w = np.asarray(path.waypoints)
+    if w.ndim != 2:
+        raise ValueError(f"{fn}: path.waypoints must be (W + 1, n), got {w.shape}; vmap batches")
+    if not np.all(np.isfinite(w)):
+        raise ValueError(f"{fn}: the path's waypoints contain a non-finite value")
+    st = float(path.segment_time)
+    if not (np.isfinite(st) and st > 0):
+        raise ValueError(f"{fn}: path.segment_time = {st!r} s; need a finite value > 0")
+    for name, x in (("gamma", state.gamma), ("gamma_dot", state.gamma_dot),
+                    ("gamma_ddot", state.gamma_ddot)):
+        x = np.asarray(x)
+        if x.shape != ():
+            raise ValueError(f"{fn}: state.{name} must be a scalar, got shape {x.shape}; vmap")
+        if not np.isfinite(x):
+            raise ValueError(f"{fn}: state.{name} = {float(x)!r} is not finite")
+    g = float(state.gamma)
+    if not 0.0 <= g <= 1.0:
+        raise ValueError(f"{fn}: state.gamma = {g!r} is outside the path's range [0, 1]")
+    if float(state.gamma_dot) < 0.0:
+        raise ValueError(
+            f"{fn}: state.gamma_dot = {float(state.gamma_dot)!r} < 0 (moving backwards "
+            "along the path); the stop law needs gamma_dot >= 0"
+        )
+    if T is not None:
+        Tf = np.asarray(T)
+        if Tf.shape != ():
+            raise ValueError(f"{fn}: T must be a scalar, got shape {Tf.shape}; vmap")
+        Tf = float(Tf)
+        if not (np.isfinite(Tf) and Tf > 0):
+            raise ValueError(f"{fn}: stop time T = {Tf!r} s; need a finite T > 0")
+    if ts_prev is not None:
+        tp = np.asarray(ts_prev)
+        if tp.shape != ():
+            raise ValueError(f"{fn}: ts_prev must be a scalar, got shape {tp.shape}; vmap")
+        tp = float(tp)
+        if not np.isfinite(tp):
+            raise ValueError(f"{fn}: ts_prev = {tp!r} is not finite")
+        if not cfg.t_min <= tp <= cfg.t_wc:
+            raise ValueError(
+                f"{fn}: ts_prev = {tp!r} s is outside [t_min, t_wc] = "
+                f"[{cfg.t_min}, {cfg.t_wc}] s (use t_wc at the first check)"
+            )
+
+
+def _sanitise(path: Path, state: TimingState, ok):
+    """Replaces bad values by harmless ones so that masked-out lanes stay NaN-free."""
+    w = jnp.where(jnp.isfinite(path.waypoints), path.waypoints, 0.0)
+    st = jnp.where(jnp.isfinite(path.segment_time) & (path.segment_time > 0),
+                   path.segment_time, 1.0)
+    z = jnp.zeros_like(state.gamma)
+    state = TimingState(
+        jnp.where(ok, state.gamma, z),
+        jnp.where(ok, state.gamma_dot, z),
+        jnp.where(ok, state.gamma_ddot, z),
+    )
+    return Path(w, st), state
+
+
+# --------------------------------------------------------------------------------------
+# Margin
+# --------------------------------------------------------------------------------------
+
+
+def _point_box(robot: RobotModel) -> ParamBox:
+    """A degenerate ParamBox of a point robot, for its torques over interval states.
+
+    The payload is merged rigidly into the last link (as ``rnea`` does through π), so the
+    box needs no payload fields of its own.
+    """
+    pi = inertial_pi(robot.mass, robot.com, robot.inertia)
+    cp = robot.flange_pos + robot.flange_rot @ robot.payload_com
+    Ip = robot.flange_rot @ robot.payload_inertia @ robot.flange_rot.T
+    pi = pi.at[-1].add(inertial_pi(robot.payload_mass, cp, Ip))
+    mass, com, inertia = pi_to_inertial(pi)
+    a = iv.as_interval
+    zero = jnp.zeros((), robot.mass.dtype)
+    return ParamBox(
+        nominal=robot, mass=a(mass), com=a(com), inertia=a(inertia), fv=a(robot.fv),
+        fc=a(robot.fc), payload_mass=a(zero), payload_com=jnp.zeros(3, zero.dtype),
+        payload_gyration=zero, pi=a(pi),
+    )
+
+
+def _torque_ratio(model, q, qd, qdd, method: str) -> jax.Array:
+    """Max over joints of the torque magnitude bound / τ_max (dimensionless)."""
+    if isinstance(model, ParamBox):
+        tau = ia_rnea(model, q, qd, qdd, method=method)
+        return jnp.max(iv.abs_max(tau) / model.nominal.tau_max)
+    if isinstance(q, Interval):
+        tau = ia_rnea(_point_box(model), q, qd, qdd, method=method)
+        return jnp.max(iv.abs_max(tau) / model.tau_max)
+    return jnp.max(jnp.abs(rnea(model, q, qd, qdd)) / model.tau_max)
+
+
+def _reversal_margin(state: TimingState, T):
+    """−(4 v0 + a0 T) / (4 v0 + |a0| T): <= 0 iff the stop never reverses, in [−1, 1]."""
+    v0, a0 = state.gamma_dot, state.gamma_ddot
+    num = 4.0 * v0 + a0 * T
+    den = 4.0 * v0 + jnp.abs(a0) * T + jnp.finfo(jnp.result_type(T)).tiny
+    return -num / den
+
+
+def _ratio_at(cfg: StopTimeConfig, model, path: Path, state: TimingState, T, k):
+    """Torque ratio () of stop sample k (``samples``) or sub-interval k (``continuous``)."""
+    K = cfg.samples
+    k = jnp.asarray(k, dtype=jnp.result_type(T, float))
+    if cfg.mode == "samples":
+        timing = stop_timing(state, T, (k / (K - 1)) * T)
+        return _torque_ratio(model, *joint_state(path, timing), cfg.method)
+    timing = stop_timing_enclosure(state, T, k / K, (k + 1.0) / K)
+    if not cfg.corners:
+        return _torque_ratio(model, *joint_state(path, timing), cfg.method)
+    return _continuous_ratio(cfg, model, path, timing)
+
+
+def _sqrt_enclosure(u):
+    """[√u] for u >= 0 (sqrt is correctly rounded: one ulp each way covers it); the
+    double where keeps the derivative finite at u = 0."""
+    pos = u > 0
+    r = jnp.where(pos, jnp.sqrt(jnp.where(pos, u, 1.0)), 0.0)
+    if iv.rounding_enabled():
+        return Interval(jnp.maximum(jnp.nextafter(r, -jnp.inf), 0.0), jnp.nextafter(r, jnp.inf))
+    return Interval(r, r)
+
+
+def _continuous_ratio(cfg: StopTimeConfig, model, path: Path, timing: TimingState):
+    """Torque ratio () over every instant of a sub-interval, ``timing`` its enclosure.
+
+    For a fixed γ (so fixed q, q', q'') and fixed parameters, the rigid-body torque along
+    the stop, M(q) (q'' γ̇² + q' γ̈) + c(q, q') γ̇² + g(q), is affine in (u, v) = (γ̇², γ̈);
+    over the box U × V that encloses (γ̇², γ̈) on the sub-interval its extremes lie at the
+    four corners. At a corner (u_c, v_c) the state (q, q' √u_c, q'' u_c + q' v_c) lies in
+    the interval state (Q, Q' [√u_c], Q'' u_c + Q' v_c), Q, Q', Q'' the path over the
+    sub-interval's γ-range, so ``ia_rnea`` there (friction off) bounds it for every γ and
+    every parameter in the box; friction, which depends on γ̇ alone, is added as
+    ``ia_friction`` over Q' [γ̇]. Unlike eq. 4 in plain interval arithmetic this keeps the
+    large swing of γ̈ across a sub-interval from widening q̈ and the torque independently.
+    """
+    box = model if isinstance(model, ParamBox) else _point_box(model)
+    zero = iv.as_interval(jnp.zeros_like(box.nominal.fv))
+    rigid = dataclasses.replace(box, fv=zero, fc=zero)
+    q, dq, ddq = path_eval(path, iv.as_interval(timing.gamma))
+    gd = iv.as_interval(timing.gamma_dot)
+    u, v = iv.square(gd), iv.as_interval(timing.gamma_ddot)
+    cu = jnp.stack([u.lo, u.lo, u.hi, u.hi])
+    cv = jnp.stack([v.lo, v.hi, v.lo, v.hi])
+
+    def corner(uv):
+        uc, vc = uv
+        tau = ia_rnea(rigid, q, dq * _sqrt_enclosure(uc), ddq * uc + dq * vc, cfg.method)
+        return tau.lo, tau.hi
+
+    lo, hi = _map(cfg, corner, (cu, cv))
+    friction = ia_friction(box.fv, box.fc, dq * gd)
+    tau = Interval(jnp.min(lo, axis=0), jnp.max(hi, axis=0)) + friction
+    return jnp.max(iv.abs_max(tau) / box.nominal.tau_max)
+
+
+def _map(cfg: StopTimeConfig, f, xs):
+    return jax.vmap(f)(xs) if cfg.vectorize else jax.lax.map(f, xs)
+
+
+def _pieces(cfg: StopTimeConfig, model, path: Path, state: TimingState, T):
+    """(K + 1,) the pieces whose maximum is the margin: K torque ratios − 1, reversal."""
+    ks = jnp.arange(cfg.samples)
+    ratio = _map(cfg, lambda k: _ratio_at(cfg, model, path, state, T, k), ks)
+    return jnp.concatenate([ratio - 1.0, _reversal_margin(state, T)[None]])
+
+
+def _piece_at(cfg, model, path, state, T, j):
+    """Piece j of :func:`_pieces` alone (j = K is the reversal condition)."""
+    K = cfg.samples
+    r = _ratio_at(cfg, model, path, state, T, jnp.minimum(j, K - 1)) - 1.0
+    return jnp.where(j == K, _reversal_margin(state, T), r)
+
+
+def _margin_impl(cfg: StopTimeConfig, model, path: Path, state: TimingState, T):
+    return jnp.max(_pieces(cfg, model, path, state, T))
+
+
+def _active_tangent(cfg, primals, tangents, j):
+    """Tangent of piece j, without outward rounding (nextafter has no derivative; the
+    rounded and unrounded pieces differ by a few ulps)."""
+    with iv.outward_rounding(False):
+        _, dy = jax.jvp(lambda *a: _piece_at(cfg, *a, j), primals, tangents)
+    return dy
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _margin(cfg, model, path, state, T):
+    return _margin_impl(cfg, model, path, state, T)
+
+
+@_margin.defjvp
+def _margin_jvp(cfg, primals, tangents):
+    # The derivative of a max is that of its active piece: one sample's jvp, not K.
+    pieces = _pieces(cfg, *primals)
+    return jnp.max(pieces), _active_tangent(cfg, primals, tangents, jnp.argmax(pieces))
+
+
+def _value_and_slope(cfg, model, path, state, T):
+    """(m(T) with outward rounding, dm/dT of its active piece) for Newton steps."""
+    pieces = _pieces(cfg, model, path, state, T)
+    j = jnp.argmax(pieces)
+    with iv.outward_rounding(False):
+        _, dm = jax.jvp(lambda t: _piece_at(cfg, model, path, state, t, j), (T,),
+                        (jnp.ones_like(T),))
+    return jnp.max(pieces), dm
+
+
+def stop_margin(model, path: Path, state: TimingState, T, cfg: StopTimeConfig | None = None):
+    """The stop margin m(T) (), dimensionless; m <= 0 means the stop of duration T (s) is
+    torque-feasible and does not reverse along the path.
+
+    model: ParamBox (interval torques; ``cfg.method`` of ia_rnea) or RobotModel (nominal
+    torques by rnea). state: the TimingState at t*. ``cfg.mode`` selects samples or the
+    continuous certificate. Differentiable in T (and the other inputs); the derivative is
+    that of the margin without outward rounding. Bad input: see the module docstring.
+    """
+    cfg = StopTimeConfig() if cfg is None else cfg
+    _check_model(model)
+    _raise_if_invalid("stop_margin", path, state, T=T)
+    T = jnp.asarray(T, dtype=jnp.result_type(T, float))
+    ok = valid_inputs(path, state, T=T)
+    path_s, state_s = _sanitise(path, state, ok)
+    T_s = jnp.where(ok, T, cfg.t_wc)
+    m = _margin(cfg, model, path_s, state_s, T_s)
+    return jnp.where(ok, m, jnp.inf)
+
+
+def _check_model(model):
+    if not isinstance(model, ParamBox | RobotModel):
+        raise TypeError(f"model must be a ParamBox or a RobotModel, got {type(model).__name__}")
+
+
+def stop_objective(T, ts_prev, cfg: StopTimeConfig):
+    """Eq. 9: w0 T + w1 |T − T_prev| (s)."""
+    return cfg.w0 * T + cfg.w1 * jnp.abs(T - ts_prev)
+
+
+# --------------------------------------------------------------------------------------
+# Solver
+# --------------------------------------------------------------------------------------
+
+
+def _refine(cfg, model, path, state, t_inf, t_fea, m_inf, m_fea):
+    """Safeguarded Newton on one bracket (t_inf infeasible, t_fea feasible ends, s).
+
+    Returns the best feasible point found, its margin and the evaluations spent. Margins
+    are outward rounded (so feasibility is as sound as the grid's); every proposal lies
+    strictly inside the current bracket.
+    """
+    tol = cfg.tol
+    d = jnp.sign(t_fea - t_inf)  # direction of the feasible side
+
+    def inside(t, a, b):
+        return jnp.isfinite(t) & (t > jnp.minimum(a, b)) & (t < jnp.maximum(a, b))
+
+    def propose(t_root, a, b):
+        t = t_root + d * (0.5 * tol)
+        return jnp.where(inside(t, a, b), t, 0.5 * (a + b))
+
+    # First point: the chord in 1/T through the bracket ends (m is nearly linear in 1/T).
+    xi, xf = 1.0 / t_inf, 1.0 / t_fea
+    x0 = xi + (xf - xi) * m_inf / (m_inf - m_fea)
+    t0 = propose(1.0 / x0, t_inf, t_fea)
+
+    def body(_, c):
+        t_inf, t_fea, m_fea, t, done, n = c
+        m, dm = _value_and_slope(cfg, model, path, state, t)
+        feas = m <= 0.0
+        t_inf_n = jnp.where(feas, t_inf, t)
+        t_fea_n = jnp.where(feas, t, t_fea)
+        m_fea_n = jnp.where(feas, m, m_fea)
+        # Newton on m(1/x) = 0: dm/dx = −T² dm/dT.
+        dx = dm * (-t * t)
+        x_new = 1.0 / t - m / dx
+        t_root = jnp.where((dx != 0) & (x_new > 0), 1.0 / x_new, jnp.nan)
+        t_next = propose(t_root, t_inf_n, t_fea_n)
+        conv = (jnp.abs(t_fea_n - t_inf_n) <= tol) | (
+            feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
+        )
+        keep = lambda old, new: jnp.where(done, old, new)
+        return (
+            keep(t_inf, t_inf_n), keep(t_fea, t_fea_n), keep(m_fea, m_fea_n),
+            keep(t, t_next), done | conv, n + jnp.where(done, 0, 1),
+        )
+
+    init = (t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= tol, jnp.zeros((), jnp.int32))
+    _, t_fea, m_fea, _, _, n = jax.lax.fori_loop(0, cfg.newton_iters, body, init)
+    return t_fea, m_fea, n
+
+
+def _solve(model, path, state, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
+    ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
+    dtype = ts_prev.dtype
+    ok = valid_inputs(path, state, ts_prev=ts_prev, cfg=cfg)
+    path, state = _sanitise(path, state, ok)
+    ts_prev = jnp.where(ok, ts_prev, cfg.t_wc)
+    margin = functools.partial(_margin, cfg, model, path, state)
+
+    # 1. grid (and T_prev), outward rounding on.
+    Tg = cfg.grid_points(dtype)
+    m_all = _map(cfg, margin, jnp.concatenate([Tg, ts_prev[None]]))
+    mg, m_prev = m_all[:-1], m_all[-1]
+    fg = mg <= 0.0
+
+    # 2. brackets: the n_brackets sign changes with the lowest objective lower bound
+    #    (eq. 9 is convex in T, so its minimum over [a, b] is at clip(T_prev, a, b)).
+    change = fg[:-1] != fg[1:]
+    a, b = Tg[:-1], Tg[1:]
+    lb = jnp.where(change, stop_objective(jnp.clip(ts_prev, a, b), ts_prev, cfg), jnp.inf)
+    _, sel = jax.lax.top_k(-lb, cfg.n_brackets)
+    has = change[sel]
+    lo_fea = fg[sel + 1]  # is the upper end the feasible one?
+    t_fea = jnp.where(lo_fea, Tg[sel + 1], Tg[sel])
+    t_inf = jnp.where(lo_fea, Tg[sel], Tg[sel + 1])
+    m_fea = jnp.where(lo_fea, mg[sel + 1], mg[sel])
+    m_inf = jnp.where(lo_fea, mg[sel], mg[sel + 1])
+    # Lanes without a bracket get a harmless one (they are masked below).
+    m_inf_safe = jnp.where(has, m_inf, 1.0)
+    m_fea_safe = jnp.where(has, m_fea, -1.0)
+    if cfg.newton_iters > 0:
+        t_ref, m_ref, n_ref = jax.vmap(
+            lambda ti, tf, mi, mf: _refine(cfg, model, path, state, ti, tf, mi, mf)
+        )(t_inf, t_fea, m_inf_safe, m_fea_safe)
+    else:  # grid only
+        t_ref, m_ref, n_ref = t_fea, m_fea, jnp.zeros(sel.shape, jnp.int32)
+    t_ref = jnp.where(has, t_ref, t_fea)
+    m_ref = jnp.where(has, m_ref, m_fea)
+
+    # 3. eq. 9 over every feasible candidate.
+    cand_t = jnp.concatenate([t_ref, Tg, ts_prev[None]])
+    cand_m = jnp.concatenate([m_ref, mg, m_prev[None]])
+    cand_f = jnp.concatenate([has, fg, (m_prev <= 0.0)[None]])
+    obj = jnp.where(cand_f, stop_objective(cand_t, ts_prev, cfg), jnp.inf)
+    best = jnp.argmin(obj)
+    any_f = jnp.any(cand_f)
+
+    # 4. nothing feasible: the worst-case stop, flagged.
+    ts = jnp.where(any_f, cand_t[best], cfg.t_wc)
+    m = jnp.where(any_f, cand_m[best], mg[-1])
+    iters = jnp.sum(jnp.where(has, n_ref, 0)).astype(jnp.int32)
+    return StopTimeResult(
+        ts=jnp.where(ok, ts, cfg.t_wc),
+        margin=jnp.where(ok, m, jnp.inf),
+        feasible=ok & any_f,
+        iters=jnp.where(ok, iters, 0),
+    )
+
+
+_solve_jit = jax.jit(_solve)
+
+
+def stop_time(
+    model, path: Path, state: TimingState, ts_prev, cfg: StopTimeConfig | None = None
+) -> StopTimeResult:
+    """The shortest robust stop time of eq. 9-10 from ``state`` (the timing at t*).
+
+    model: ParamBox (Case 1, interval torques) or RobotModel (Case 2, nominal torques).
+    ts_prev: the previous check's stop time (s), t_wc at the first check.
+    Returns StopTimeResult(ts (s), margin m(ts), feasible, iters); ts is on the feasible
+    side whenever ``feasible``; t_wc and feasible=False when no T in [t_min, t_wc] is.
+    Single-sample; jit and vmap it to solve many states at once. Bad input: see the
+    module docstring.
+    """
+    cfg = StopTimeConfig() if cfg is None else cfg
+    _check_model(model)
+    _raise_if_invalid("stop_time", path, state, ts_prev=ts_prev, cfg=cfg)
+    return _solve_jit(model, path, state, ts_prev, cfg)
