@@ -181,6 +181,9 @@ def run_study(
     _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
     _atomic_write(os.path.join(out_dir, "table1.md"), table1_markdown(summary))
     _atomic_write(os.path.join(out_dir, "table1.tex"), table1_latex(summary))
+    from rssm_jax.plots import fig6_boxplots
+
+    fig6_boxplots(df, os.path.join(out_dir, "fig6"))
     dev = jax.devices()[0]
     import mujoco
 

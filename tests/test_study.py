@@ -14,7 +14,14 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     prov = run_study(cfg, out)
     first = pd.read_csv(os.path.join(out, "runs.csv"))
     assert len(first) == 2 and first["done"].all()
-    for name in ("summary.csv", "table1.md", "table1.tex", "provenance.json"):
+    for name in (
+        "summary.csv",
+        "table1.md",
+        "table1.tex",
+        "provenance.json",
+        "fig6.png",
+        "fig6.pdf",
+    ):
         assert os.path.getsize(os.path.join(out, name)) > 0
     assert prov["config_sha256"] == cfg.digest() and prov["XLA_FLAGS"] is not None
     # An interruption after the first chunk: the second chunk and the artefacts are gone.
