@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 # XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
 # (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
 
-.PHONY: install test lint bench bench-sim table1 sweep quick wheelhouse clean
+.PHONY: install test lint bench bench-sim table1 robustness sweep quick wheelhouse clean
 
 install: $(STAMP)
 
@@ -31,6 +31,9 @@ bench-sim: $(STAMP)
 # The paper's Table 1: 100 runs x 7 payload bounds (hours on a 2-core CPU; see README).
 table1: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/table1.toml
+
+robustness: $(STAMP)
+	$(BIN)/python -m rssm_jax robustness configs/robustness.toml
 
 quick: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/quick.toml

@@ -1,4 +1,8 @@
-"""``python -m rssm_jax run CONFIG [--out DIR] [--runs N] [--device cpu|gpu]``."""
+"""``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--device cpu|gpu]``.
+
+``run`` runs (or resumes) a study: Table 1 metrics per payload bound. ``robustness`` runs
+the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5).
+"""
 
 from __future__ import annotations
 
@@ -10,11 +14,17 @@ import time
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m rssm_jax", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    run = sub.add_parser("run", help="run (or resume) a study config")
-    run.add_argument("config", help="a TOML study config, e.g. configs/table1.toml")
-    run.add_argument("--out", default=None, help="results folder (default results/<name>)")
-    run.add_argument("--runs", type=int, default=None, help="override study.runs")
-    run.add_argument("--device", choices=("cpu", "gpu"), default=None)
+    for name, text in (
+        ("run", "run (or resume) a study config"),
+        ("robustness", "Case 1 (IA-RNEA) against Case 2 (nominal) planning, Fig. 5"),
+    ):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("config", help="a TOML study config, e.g. configs/table1.toml")
+        p.add_argument("--out", default=None, help="results folder (default results/<name>)")
+        p.add_argument("--runs", type=int, default=None, help="override study.runs")
+        p.add_argument("--device", choices=("cpu", "gpu"), default=None)
+        if name == "robustness":
+            p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
     args = ap.parse_args(argv)
 
     # Validate before jax starts: a bad config fails in a second and writes nothing.
@@ -41,7 +51,7 @@ def main(argv=None) -> int:
         except RuntimeError as e:
             print(f"error: --device {args.device}: {e}", file=sys.stderr)
             return 2
-    from rssm_jax.study import run_study
+    from rssm_jax.study import run_robustness, run_study
 
     t0 = time.perf_counter()
 
@@ -49,7 +59,12 @@ def main(argv=None) -> int:
         print(f"[{time.perf_counter() - t0:7.1f} s] {line}", flush=True)
 
     try:
-        prov = run_study(cfg, args.out, devices=devices, progress=say)
+        if args.cmd == "robustness":
+            if args.robots < 1:
+                raise ConfigError(f"--robots: {args.robots} is outside [1, 100000]")
+            prov = run_robustness(cfg, args.out, args.robots, devices=devices, progress=say)
+        else:
+            prov = run_study(cfg, args.out, devices=devices, progress=say)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["fig6_boxplots", "fig2_stop_laws"]
+__all__ = ["fig5_boxplots", "fig6_boxplots", "fig2_stop_laws"]
 
 
 def _save(fig, stem: str) -> list[str]:
@@ -28,6 +28,36 @@ def _save(fig, stem: str) -> list[str]:
         out.append(path)
     plt.close(fig)
     return out
+
+
+def fig5_boxplots(runs, stem: str) -> list[str]:
+    """Fig. 5: per joint, the max |τ| / τ_max of each run under the sampled robots, for
+    IA-RNEA planning (Case 1) and nominal planning (Case 2); 1 is the torque limit."""
+    cols = sorted(c for c in runs.columns if c.startswith("max_ratio_"))
+    fig, ax = plt.subplots(figsize=(9, 4))
+    cases = [("ia_rnea", "Case 1: IA-RNEA"), ("nominal", "Case 2: nominal")]
+    w = 0.38
+    for k, (case, label) in enumerate(cases):
+        sub = runs[runs["case"] == case]
+        pos = np.arange(1, len(cols) + 1) + (k - 0.5) * w
+        bp = ax.boxplot(
+            [sub[c] for c in cols],
+            positions=pos,
+            widths=w * 0.9,
+            patch_artist=True,
+            manage_ticks=False,
+        )
+        for patch in bp["boxes"]:
+            patch.set_facecolor(f"C{k}")
+        rate = 100.0 * sub["violated"].mean()
+        ax.plot([], [], color=f"C{k}", lw=6, label=f"{label} ({rate:.0f} % of runs violate)")
+    ax.axhline(1.0, color="k", lw=1, ls="--")
+    ax.set_xticks(range(1, len(cols) + 1), [f"joint {j + 1}" for j in range(len(cols))])
+    ax.set(ylabel="max |τ| / τ_max under sampled robots")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, stem)
 
 
 def fig6_boxplots(runs, stem: str) -> list[str]:

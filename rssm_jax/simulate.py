@@ -40,12 +40,15 @@ __all__ = ["SimConfig", "RunInputs", "RunMetrics", "simulate"]
 class SimConfig:
     """horizon_s: simulated-time cap (s), at least the task's t_n; chunk_s: simulated
     seconds per jitted chunk; supervisor_period: plant steps per check (5 at 1 kHz is
-    the paper's 200 Hz); record_every: checks between recorded samples (0: no record)."""
+    the paper's 200 Hz); record_every: checks between recorded samples (0: no record);
+    record_plant: also keep the executed (q, q̇, q̈) of every plant step (1 kHz), for
+    re-evaluating the torques under other robots (the robustness study, Fig. 5)."""
 
     horizon_s: float = 60.0
     chunk_s: float = 1.0
     supervisor_period: int = 5
     record_every: int = 0
+    record_plant: bool = False
     plant: plant_mod.PlantConfig = plant_mod.PlantConfig()
     stop_time: StopTimeConfig = StopTimeConfig()
     safety: safety.SafetyConfig = safety.SafetyConfig()
@@ -160,10 +163,12 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
                     moving, jnp.minimum(acc.min_clearance, clear), acc.min_clearance
                 ),
             )
+            q0, qd0 = data.qpos, data.qvel
             data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
-            return (data, acc), tau
+            # The executed state of this step and the acceleration MJX integrated it with.
+            return (data, acc), (tau, q0, qd0, data.qacc)
 
-        (data, acc), taus = jax.lax.scan(plant_step, (data, acc), jnp.arange(P))
+        (data, acc), (taus, qs, qds, qdds) = jax.lax.scan(plant_step, (data, acc), jnp.arange(P))
         tm = supervisor.reference_timing(sup, t, scfg)
         rec = dict(
             t=t,
@@ -174,6 +179,8 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
             ts=sup.ts,
             radii=sup.radii,
         )
+        if cfg.record_plant:
+            rec.update(plant_q=qs, plant_qd=qds, plant_qdd=qdds)
         return (data, sup, acc), rec
 
     return jax.lax.scan(period, carry, ks)
@@ -222,7 +229,8 @@ def simulate(
     zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
     the run axis over (default ``jax.devices()``). progress(t_sim, n_done, n_runs) is
     called after every chunk. The record (``cfg.record_every`` > 0) is a dict of numpy
-    arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii.
+    arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with ``cfg.record_plant``
+    also plant_q, plant_qd, plant_qdd (R, steps, n) at every plant step.
     """
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
@@ -270,8 +278,15 @@ def simulate(
             checks_per_chunk,
         )
         k0 += checks_per_chunk
-        if cfg.record_every:
-            records.append(jax.tree.map(lambda x: np.asarray(x)[:R, :: cfg.record_every], rec))
+        if cfg.record_every or cfg.record_plant:
+            keep = {}
+            for key, x in rec.items():
+                x = np.asarray(x)[:R]
+                if key.startswith("plant_"):  # (R, checks, P, n) -> (R, steps, n)
+                    keep[key] = x.reshape(R, -1, x.shape[-1])
+                elif cfg.record_every:
+                    keep[key] = x[:, :: cfg.record_every]
+            records.append(keep)
         n_done = int(jnp.sum(carry[1].mode[:R] == supervisor.DONE))
         if progress is not None:
             progress(k0 * cfg.check_dt, n_done, R)

@@ -33,7 +33,14 @@ from rssm_jax.config import ConfigError, StudyConfig
 from rssm_jax.robot import panda, param_box, sample_params
 from rssm_jax.trajectory import sample_task
 
-__all__ = ["PAPER_TABLE1", "run_study", "summarise", "table1_markdown", "table1_latex"]
+__all__ = [
+    "PAPER_TABLE1",
+    "run_study",
+    "run_robustness",
+    "summarise",
+    "table1_markdown",
+    "table1_latex",
+]
 
 # Table 1 of the paper (means), bounds 0.00 ... 1.50 kg.
 PAPER_BOUNDS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
@@ -264,3 +271,89 @@ def table1_latex(summary) -> str:
 
     lines = _table(summary, row, header)
     return "\n".join(lines) + "\n\\hline\n\\end{tabular}\n"
+
+
+def run_robustness(
+    cfg: StudyConfig,
+    out_dir: str | None = None,
+    robots: int = 100,
+    devices=None,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """The paper's Sect. 4.2 / Fig. 5: the same runs planned with IA-RNEA (Case 1) and
+    with the nominal model (Case 2), payload bound ``max(study.payload_bounds)``; every
+    executed 1 kHz trajectory re-evaluated under ``robots`` robots sampled in the box.
+
+    Writes ``summary.csv`` (one row per case: violation_rate = share of runs whose max
+    |τ_i| / τ_max,i over the sampled robots exceeds 1, max ratio per joint, MJX
+    saturations and path deviation), ``runs.csv``, ``fig5.png/pdf`` and provenance.
+    """
+    import dataclasses
+
+    import pandas as pd
+
+    from rssm_jax.metrics import max_torque_ratios
+    from rssm_jax.plots import fig5_boxplots
+
+    say = progress or (lambda s: None)
+    out_dir = out_dir or os.path.join("results", cfg.name)
+    t0 = time.perf_counter()
+    robot = panda()
+    R = cfg["study"]["runs"]
+    bound = max(cfg["study"]["payload_bounds"])
+    box = param_box(robot, cfg.uncertainty(bound))
+    paths, keys = _tasks(cfg, robot, R)
+    sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
+    sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
+    ratios_fn = jax.jit(max_torque_ratios)
+    rows = []
+    for case in ("ia_rnea", "nominal"):
+        c = cfg.replace("study", planning=case)
+        inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
+        simcfg = dataclasses.replace(c.sim(), record_plant=True)
+        m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
+        say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
+        for r in range(R):
+            ratio = ratios_fn(
+                sampled,
+                rec["plant_q"][r],
+                rec["plant_qd"][r],
+                rec["plant_qdd"][r],
+                robot.tau_max,
+            )
+            worst = np.asarray(jnp.max(ratio, axis=0))  # (n,) over the sampled robots
+            row = dict(case=case, run=r, violated=bool(worst.max() > 1.0))
+            row.update({f"max_ratio_{j + 1}": float(worst[j]) for j in range(robot.n)})
+            row.update(
+                saturations=int(m.saturations[r]),
+                max_error_rad=float(m.max_error[r]),
+                r_stops=int(m.r_stops[r]),
+                done=bool(m.done[r]),
+            )
+            rows.append(row)
+        say(f"{case}: re-evaluated under {robots} robots ({time.perf_counter() - t0:.0f} s)")
+    df = pd.DataFrame(rows)
+    ratio_cols = [f"max_ratio_{j + 1}" for j in range(robot.n)]
+    g = df.groupby("case", sort=False)
+    summary = g[ratio_cols].max()
+    summary.insert(0, "violation_rate", g["violated"].mean())
+    summary["saturations"] = g["saturations"].sum()
+    summary["max_error_rad"] = g["max_error_rad"].max()
+    summary["runs"] = g.size()
+    _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
+    _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
+    fig5_boxplots(df, os.path.join(out_dir, "fig5"))
+    dev = jax.devices()[0]
+    prov = dict(
+        study=cfg.name,
+        config=cfg.values,
+        config_sha256=cfg.digest(),
+        robots=robots,
+        device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
+        jax=jax.__version__,
+        XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
+        git_commit=_git_commit(),
+        wall_s=round(time.perf_counter() - t0, 1),
+    )
+    _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
+    return prov
