@@ -196,49 +196,58 @@ def main():
     ts = np.asarray(res.ts)
     feas = np.asarray(res.feasible)
 
-    # Dense scan.
-    n_scan = min(args.scan_states, S)
-    sc = dense_scan_gap(box, _take(paths, slice(0, n_scan)), _take(states, slice(0, n_scan)),
-                        _take(res, slice(0, n_scan)), cfg)
+    if args.slsqp_states == 0 or args.scan_states == 0:
+        print(f"- ours on {S} states: {int(np.sum(~feas))} infeasible, mean T "
+              f"{np.mean(ts[feas]) * 1e3:.2f} ms, {t_batch / S * 1e3:.4f} ms per solve batched; "
+              f"first call (compile + run) {t_first:.1f} s (SLSQP and scan skipped)\n")
+    else:
+        # Dense scan.
+        n_scan = min(args.scan_states, S)
+        sc = dense_scan_gap(box, _take(paths, slice(0, n_scan)), _take(states, slice(0, n_scan)),
+                            _take(res, slice(0, n_scan)), cfg)
 
-    # SLSQP(10).
-    n_sl = S if args.slsqp_states is None else min(args.slsqp_states, S)
-    sl_t, sl_m, sl_wall, sl_nit = slsqp(box, _take(paths, slice(0, n_sl)),
-                                        _take(states, slice(0, n_sl)), np.asarray(ts_prev), cfg)
-    ours_f = feas[:n_sl]
-    sl_f = sl_m <= 0.0
-    sl_near = sl_m <= 1e-6  # within 1e-6 of τ_max: SLSQP's own constraint tolerance
-    both = ours_f & sl_near
-    diff = sl_t[both] - ts[:n_sl][both]
-    miss = ours_f & ~sl_f
+        # SLSQP(10).
+        n_sl = S if args.slsqp_states is None else min(args.slsqp_states, S)
+        sl_t, sl_m, sl_wall, sl_nit = slsqp(box, _take(paths, slice(0, n_sl)),
+                                            _take(states, slice(0, n_sl)), np.asarray(ts_prev), cfg)
+        ours_f = feas[:n_sl]
+        sl_f = sl_m <= 0.0
+        sl_near = sl_m <= 1e-6  # within 1e-6 of τ_max: SLSQP's own constraint tolerance
+        both = ours_f & sl_near
+        diff = sl_t[both] - ts[:n_sl][both]
+        miss = ours_f & ~sl_f
 
-    print("## Ours vs SLSQP(10) on the same margin\n")
-    print("| solver | states | infeasible (m > 0) | share | m > 1e-6 | share | "
-          "wall per solve |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    print(f"| grid {cfg.grid} + Newton {cfg.newton_iters} (batched {S}) | {S} | "
-          f"{int(np.sum(~feas))} | {np.mean(~feas):.1%} | {int(np.sum(~feas))} | "
-          f"{np.mean(~feas):.1%} | {t_batch / S * 1e3:.3f} ms |")
-    print(f"| SLSQP maxiter=10 from t_wc | {n_sl} | {int(np.sum(~sl_f))} | {np.mean(~sl_f):.1%} | "
-          f"{int(np.sum(~sl_near))} | {np.mean(~sl_near):.1%} | {np.mean(sl_wall) * 1e3:.2f} ms |")
-    print()
-    med_miss = float(np.median(sl_m[miss])) if np.any(miss) else float("nan")
-    max_miss = float(np.max(sl_m[miss])) if np.any(miss) else float("nan")
-    print(f"- where ours is feasible and SLSQP within 1e-6 ({int(both.sum())} states): mean T "
-          f"ours {np.mean(ts[:n_sl][both]) * 1e3:.2f} ms, SLSQP {np.mean(sl_t[both]) * 1e3:.2f} ms;"
-          f" SLSQP − ours mean {np.mean(diff) * 1e3:+.3f} ms "
-          f"({np.mean(diff / ts[:n_sl][both]):+.2%}), worst {np.max(diff) * 1e3:+.2f} ms, "
-          f"best {np.min(diff) * 1e3:+.3f} ms")
-    print(f"- SLSQP iterations mean {np.mean(sl_nit):.1f}, at the cap of 10: "
-          f"{np.mean(sl_nit >= 10):.0%}; SLSQP infeasible where ours is feasible: {int(miss.sum())}"
-          f" (median margin there {med_miss:.1e}, max {max_miss:.1e})")
-    print(f"- ours: first call (compile + run) {t_first:.1f} s; Newton evaluations per solve "
-          f"mean {np.mean(np.asarray(res.iters)):.2f}")
-    print(f"- dense scan (0.25 ms steps, first {sc['n']} states): |T − T_scan| max "
-          f"{sc['gap_abs_max'] * 1e3:.3f} ms, mean {sc['gap_abs_mean'] * 1e3:.3f} ms (signed mean "
-          f"{sc['gap_mean'] * 1e3:+.3f} ms); scan feasible but ours not: "
-          f"{sc['ours_infeasible_scan_feasible']}; nothing feasible on the scan: "
-          f"{sc['scan_infeasible']}\n")
+        print("## Ours vs SLSQP(10) on the same margin\n")
+        print("| solver | states | infeasible (m > 0) | share | m > 1e-6 | share | "
+              "wall per solve |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        print(f"| grid {cfg.grid} + Newton {cfg.newton_iters} (batched {S}) | {S} | "
+              f"{int(np.sum(~feas))} | {np.mean(~feas):.1%} | {int(np.sum(~feas))} | "
+              f"{np.mean(~feas):.1%} | {t_batch / S * 1e3:.3f} ms |")
+        print(f"| SLSQP maxiter=10 from t_wc | {n_sl} | {int(np.sum(~sl_f))} | "
+              f"{np.mean(~sl_f):.1%} | {int(np.sum(~sl_near))} | {np.mean(~sl_near):.1%} | "
+              f"{np.mean(sl_wall) * 1e3:.2f} ms |")
+        print()
+        med_miss = float(np.median(sl_m[miss])) if np.any(miss) else float("nan")
+        max_miss = float(np.max(sl_m[miss])) if np.any(miss) else float("nan")
+        print(f"- where ours is feasible and SLSQP within 1e-6 ({int(both.sum())} states): mean T "
+              f"ours {np.mean(ts[:n_sl][both]) * 1e3:.2f} ms, "
+              f"SLSQP {np.mean(sl_t[both]) * 1e3:.2f} ms;"
+              f" SLSQP − ours mean {np.mean(diff) * 1e3:+.3f} ms "
+              f"({np.mean(diff / ts[:n_sl][both]):+.2%}), worst {np.max(diff) * 1e3:+.2f} ms, "
+              f"best {np.min(diff) * 1e3:+.3f} ms")
+        print(f"- SLSQP iterations mean {np.mean(sl_nit):.1f}, at the cap of 10: "
+              f"{np.mean(sl_nit >= 10):.0%}; SLSQP infeasible where ours is feasible: "
+              f"{int(miss.sum())}"
+              f" (median margin there {med_miss:.1e}, max {max_miss:.1e})")
+        print(f"- ours: first call (compile + run) {t_first:.1f} s; Newton evaluations per solve "
+              f"mean {np.mean(np.asarray(res.iters)):.2f}")
+        print(f"- dense scan (0.25 ms steps, first {sc['n']} states): |T − T_scan| max "
+              f"{sc['gap_abs_max'] * 1e3:.3f} ms, mean {sc['gap_abs_mean'] * 1e3:.3f} ms "
+              f"(signed mean "
+              f"{sc['gap_mean'] * 1e3:+.3f} ms); scan feasible but ours not: "
+              f"{sc['ours_infeasible_scan_feasible']}; nothing feasible on the scan: "
+              f"{sc['scan_infeasible']}\n")
 
     # Latency and throughput.
     print("## Latency and throughput (samples mode)\n")
@@ -253,16 +262,28 @@ def main():
         lat.append(time.perf_counter() - t)
     print(f"- single state, jitted, {dev.platform}: median {np.median(lat) * 1e3:.3f} ms, "
           f"p90 {np.percentile(lat, 90) * 1e3:.3f} ms (goal < 0.5 ms on the CPU)\n")
-    print("| batch | wall per batch | solves/s |")
-    print("| --- | --- | --- |")
+    # The same solves looped with lax.map instead of vmapped: on XLA:CPU the vmapped
+    # interval dynamics currently run several times slower than a loop over them.
+    seq = jax.jit(lambda m, p, s, tp: jax.lax.map(
+        lambda a: stop_time(m, a[0], a[1], a[2], cfg), (p, s, tp)))
+    print("| batch | vmap: wall per batch | vmap: solves/s | lax.map: wall per batch | "
+          "lax.map: solves/s |")
+    print("| --- | --- | --- | --- | --- |")
     for b in [int(x) for x in args.sizes.split(",")]:
         idx = np.arange(b) % S
         pb, sb = _take(paths, idx), _take(states, idx)
         tpb = jnp.full((b,), cfg.t_wc)
         w = _median_time(solve, box, pb, sb, tpb, reps=3)
-        print(f"| {b} | {w * 1e3:.2f} ms | {b / w:,.0f} |")
+        if dev.platform == "cpu":
+            w2 = _median_time(seq, box, pb, sb, tpb, reps=3)
+            loop = f"{w2 * 1e3:.2f} ms | {b / w2:,.0f}"
+        else:  # a loop of 10^5 small solves is no way to use an accelerator
+            loop = "– | –"
+        print(f"| {b} | {w * 1e3:.2f} ms | {b / w:,.0f} | {loop} |")
     print()
 
+    if args.cont_states == 0:
+        return
     # Continuous vs samples, and the 1 kHz check with sampled robots.
     C = min(args.cont_states, S)
     pc, stc = _take(paths, slice(0, C)), _take(states, slice(0, C))

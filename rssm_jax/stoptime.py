@@ -195,8 +195,11 @@ def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
     st = float(path.segment_time)
     if not (np.isfinite(st) and st > 0):
         raise ValueError(f"{fn}: path.segment_time = {st!r} s; need a finite value > 0")
-    for name, x in (("gamma", state.gamma), ("gamma_dot", state.gamma_dot),
-                    ("gamma_ddot", state.gamma_ddot)):
+    for name, x in (
+        ("gamma", state.gamma),
+        ("gamma_dot", state.gamma_dot),
+        ("gamma_ddot", state.gamma_ddot),
+    ):
         x = np.asarray(x)
         if x.shape != ():
             raise ValueError(f"{fn}: state.{name} must be a scalar, got shape {x.shape}; vmap")
@@ -234,8 +237,9 @@ def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
 def _sanitise(path: Path, state: TimingState, ok):
     """Replaces bad values by harmless ones so that masked-out lanes stay NaN-free."""
     w = jnp.where(jnp.isfinite(path.waypoints), path.waypoints, 0.0)
-    st = jnp.where(jnp.isfinite(path.segment_time) & (path.segment_time > 0),
-                   path.segment_time, 1.0)
+    st = jnp.where(
+        jnp.isfinite(path.segment_time) & (path.segment_time > 0), path.segment_time, 1.0
+    )
     z = jnp.zeros_like(state.gamma)
     state = TimingState(
         jnp.where(ok, state.gamma, z),
@@ -264,9 +268,16 @@ def _point_box(robot: RobotModel) -> ParamBox:
     a = iv.as_interval
     zero = jnp.zeros((), robot.mass.dtype)
     return ParamBox(
-        nominal=robot, mass=a(mass), com=a(com), inertia=a(inertia), fv=a(robot.fv),
-        fc=a(robot.fc), payload_mass=a(zero), payload_com=jnp.zeros(3, zero.dtype),
-        payload_gyration=zero, pi=a(pi),
+        nominal=robot,
+        mass=a(mass),
+        com=a(com),
+        inertia=a(inertia),
+        fv=a(robot.fv),
+        fc=a(robot.fc),
+        payload_mass=a(zero),
+        payload_com=jnp.zeros(3, zero.dtype),
+        payload_gyration=zero,
+        pi=a(pi),
     )
 
 
@@ -392,8 +403,9 @@ def _value_and_slope(cfg, model, path, state, T):
     pieces = _pieces(cfg, model, path, state, T)
     j = jnp.argmax(pieces)
     with iv.outward_rounding(False):
-        _, dm = jax.jvp(lambda t: _piece_at(cfg, model, path, state, t, j), (T,),
-                        (jnp.ones_like(T),))
+        _, dm = jax.jvp(
+            lambda t: _piece_at(cfg, model, path, state, t, j), (T,), (jnp.ones_like(T),)
+        )
     return jnp.max(pieces), dm
 
 
@@ -471,8 +483,12 @@ def _refine(cfg, model, path, state, t_inf, t_fea, m_inf, m_fea):
         )
         keep = lambda old, new: jnp.where(done, old, new)
         return (
-            keep(t_inf, t_inf_n), keep(t_fea, t_fea_n), keep(m_fea, m_fea_n),
-            keep(t, t_next), done | conv, n + jnp.where(done, 0, 1),
+            keep(t_inf, t_inf_n),
+            keep(t_fea, t_fea_n),
+            keep(m_fea, m_fea_n),
+            keep(t, t_next),
+            done | conv,
+            n + jnp.where(done, 0, 1),
         )
 
     init = (t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= tol, jnp.zeros((), jnp.int32))

@@ -358,9 +358,7 @@ def restart_timing(gamma0, t, t_n, t_ramp=0.5) -> TimingState:
     gd = _p0(u) / t_n
     gdd = _p1(u) / (t_ramp * t_n)
     done = g >= 1.0
-    return TimingState(
-        jnp.minimum(g, 1.0), jnp.where(done, 0.0, gd), jnp.where(done, 0.0, gdd)
-    )
+    return TimingState(jnp.minimum(g, 1.0), jnp.where(done, 0.0, gd), jnp.where(done, 0.0, gdd))
 
 
 # --------------------------------------------------------------------------------------

@@ -26,7 +26,10 @@ from rssm_jax.trajectory import (  # noqa: E402
 
 CFG = StopTimeConfig()
 B = 12  # states per batch: one compile of the solver serves every test
-CONT = StopTimeConfig(mode="continuous")
+# The certificate is the margin's, not the solver's: grid-only solves (newton_iters=0) keep
+# the compile of this file's slowest test in half. benchmarks/stoptime.py checks the
+# default (Newton) configuration the same way.
+CONT = StopTimeConfig(mode="continuous", newton_iters=0)
 N_TASKS = 3
 
 
@@ -150,7 +153,7 @@ def test_nominal_model_case2(robot, box, batch, solved):
 def test_continuous_certificate_holds_at_1khz(robot, box, tasks):
     """Stops certified in continuous mode keep every sampled robot inside τ_max at 1 kHz.
 
-    1000 robots x 6 states here (the benchmark runs more states).
+    1000 robots x 6 states here (the benchmark runs 100 states with the default config).
     """
     paths, states = _states(tasks, 6, seed=23)
     tp = jnp.full(states.gamma.shape, CFG.t_wc)
