@@ -10,8 +10,11 @@ t* = t0 + t_r. A check at t0 (:func:`check`):
   commits the stop law from t* (the robot keeps its law during the reaction time t_r).
   An infeasible solve is handled conservatively: T = t_wc for the radii and the stop.
 * STOPPING: once the stop is over (t ≥ t* + T), STOPPED.
-* STOPPED: restarts when every zone of the robot at rest, radius r_v + v_h (t_r + T_prev)
-  + ξ, clears every human capsule by ``hysteresis``.
+* STOPPED: restarts when every zone of the robot at rest, radius r_v + v_h (t_r + T) + ξ
+  with T the stop time solved at this check from rest (the zone the robot has the moment
+  it restarts), clears every human capsule by ``hysteresis``.
+* A run starts STOPPED at γ = 0 and starts its task, on the nominal law, at the first
+  check that clears (a robot must not start inside a human's zone).
 * RESTARTING: labelled MOVING again when the ramp is over.
 * The task is DONE when γ reaches 1 (T-TIME).
 
@@ -110,9 +113,10 @@ def _select(c, a, b):
 
 def init_state(n_zones: int, t_wc: float, dtype=jnp.float64) -> SupervisorState:
     z = jnp.zeros((), dtype)
-    law = Law(jnp.int32(NOMINAL_LAW), z, TimingState(z, z, z), z)
+    # At rest at γ = 0: a stop law from rest holds the start pose until the first clear check.
+    law = Law(jnp.int32(STOP_LAW), z, TimingState(z, z, z), jnp.ones((), dtype))
     return SupervisorState(
-        mode=jnp.int32(MOVING),
+        mode=jnp.int32(STOPPED),
         law=law,
         next_law=law,
         switch_t=z,
@@ -209,18 +213,25 @@ def check(
     # STOPPING → STOPPED at the end of the stop.
     stop_over = (law.kind == STOP_LAW) & (t >= law.t0 + law.T - _T_EPS)
     mode_new = jnp.where((mode == STOPPING) & stop_over, STOPPED, mode_new)
-    # STOPPED → RESTARTING when the zones at rest clear the human by the hysteresis.
-    rest = safety.rest_radii(safety_cfg, state.ts_prev) + scfg.hysteresis
+    # STOPPED → RESTARTING when the zones at rest clear the human by the hysteresis; at
+    # γ = 0 (the start) the task begins on the nominal law instead.
+    rest = safety.rest_radii(safety_cfg, T) + scfg.hysteresis
     clear = ~safety.danger(nominal, safety_cfg, q, rest, human)
     restart = (mode == STOPPED) & clear
     here = law_timing(law, t, scfg)
-    restart_law = Law(jnp.int32(RESTART_LAW), jnp.asarray(t, t.dtype), here, jnp.zeros_like(t))
+    at_start = here.gamma <= 0.0
+    tt = jnp.asarray(t, t.dtype)
+    restart_law = _select(
+        at_start,
+        Law(jnp.int32(NOMINAL_LAW), tt, here, jnp.zeros_like(tt)),
+        Law(jnp.int32(RESTART_LAW), tt, here, jnp.zeros_like(tt)),
+    )
     new = dataclasses.replace(
         new,
         next_law=_select(restart, restart_law, new.next_law),
         switch_t=jnp.where(restart, t, new.switch_t),
     )
-    mode_new = jnp.where(restart, RESTARTING, mode_new)
+    mode_new = jnp.where(restart, jnp.where(at_start, MOVING, RESTARTING), mode_new)
     # DONE when the task's end is reached while moving (T-TIME).
     finished = moving & ~stop_now & (g_now >= 1.0)
     mode_new = jnp.where(finished | (mode == DONE), DONE, mode_new)

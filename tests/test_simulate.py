@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from rssm_jax import simulate as sim
+from rssm_jax.geometry import tool_point
 from rssm_jax.human import HumanConfig
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params
 from rssm_jax.stoptime import StopTimeConfig
@@ -78,11 +79,14 @@ def test_far_human_no_stops_and_tracks():
 
 
 def test_parked_human_stops_robot_and_keeps_clearance():
-    robot, inputs = _inputs(2)
-    # Parked in the reach of both tasks, clear of their start poses.
-    parked = HumanConfig(speed=0.0, distance=0.7)
+    robot, inputs = _inputs(1)
+    # Parked 0.4 m beyond the task's goal (radially): in the way, clear of the start pose.
+    goal = np.asarray(tool_point(robot, inputs.path.waypoints[0, -1]))
+    x, y = goal[:2] * (1.0 + 0.4 / np.linalg.norm(goal[:2]))
+    parked = HumanConfig(speed=0.0, distance=float(x), path_center=float(y))
     m, _ = sim.simulate(inputs, robot, _cfg(parked))
     assert np.all(m.r_stops >= 1), m.r_stops
+    assert not m.done[0]  # the human blocks the goal: stop, creep on when clear, stop again
     # Never closer than r_v + r_h while the reference moves.
     assert np.all(m.min_clearance > 0.0), m.min_clearance
 
