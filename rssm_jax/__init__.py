@@ -17,7 +17,9 @@ from rssm_jax import (  # noqa: E402
     robot,
     safety,
     simulate,
+    stoptime,
     supervisor,
+    trajectory,
 )
 from rssm_jax.dynamics import ia_rnea, regressor, rnea  # noqa: E402
 from rssm_jax.geometry import (  # noqa: E402
@@ -42,17 +44,40 @@ from rssm_jax.robot import (  # noqa: E402
 )
 from rssm_jax.safety import SafetyConfig, clearance, danger, zone_radii, zone_terms  # noqa: E402
 from rssm_jax.simulate import RunInputs, RunMetrics, SimConfig  # noqa: E402
+from rssm_jax.stoptime import (  # noqa: E402
+    StopTimeConfig,
+    StopTimeResult,
+    stop_margin,
+    stop_time,
+)
+from rssm_jax.trajectory import (  # noqa: E402
+    Path,
+    TaskConfig,
+    TimingState,
+    joint_state,
+    make_path,
+    nominal_timing,
+    random_task,
+    restart_timing,
+    sample_task,
+    stop_timing,
+)
 
 __all__ = [
     "Capsule",
     "HumanConfig",
     "Interval",
     "ParamBox",
+    "Path",
     "RobotModel",
     "RunInputs",
     "RunMetrics",
     "SafetyConfig",
     "SimConfig",
+    "StopTimeConfig",
+    "StopTimeResult",
+    "TaskConfig",
+    "TimingState",
     "Uncertainty",
     "capsule_distance",
     "clearance",
@@ -65,20 +90,31 @@ __all__ = [
     "ia_rnea",
     "interval",
     "joint_frames",
+    "joint_state",
+    "make_path",
+    "nominal_timing",
     "pairwise_distance",
     "panda",
     "param_box",
     "plant",
+    "random_task",
     "regressor",
+    "restart_timing",
     "rnea",
     "robot",
     "safety",
     "sample_params",
+    "sample_task",
     "segment_closest_points",
     "simulate",
+    "stop_margin",
+    "stop_time",
+    "stop_timing",
+    "stoptime",
     "supervisor",
     "to_mjcf",
     "tool_point",
+    "trajectory",
     "zone_radii",
     "zone_terms",
 ]
