@@ -2,7 +2,7 @@
 
 Layout of ``out_dir`` (default ``results/<study.name>``):
 
-``chunks/chunk_XXXX.json``
+``chunks/chunk_0000.json``, ``chunk_0001.json``, ... (one per chunk)
     the per-run metrics of one chunk of runs, written atomically (temp file + rename)
     with the config hash; a restarted study skips the chunks already there for the same
     hash, so nothing computed is lost to a crash.
