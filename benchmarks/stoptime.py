@@ -164,7 +164,8 @@ def main():
     ap.add_argument("--cont-states", type=int, default=100)
     ap.add_argument("--robots", type=int, default=1000)
     ap.add_argument("--sizes", default="1,16,128,1000")
-    ap.add_argument("--vectorize", action="store_true", help="StopTimeConfig(vectorize=True)")
+    ap.add_argument("--vectorize", action="store_true",
+                    help="force vmap (default: vmap on accelerators, lax.map on CPU)")
     ap.add_argument("--direct", action="store_true",
                     help="also continuous mode with corners=False (eq. 4 in plain intervals)")
     ap.add_argument("--seed", type=int, default=0)
@@ -173,8 +174,8 @@ def main():
     dev = jax.devices()[0]
     robot = panda()
     box = param_box(robot, Uncertainty(payload_mass=(0.0, 1.0)))
-    cfg = StopTimeConfig(vectorize=args.vectorize)
-    cont = StopTimeConfig(mode="continuous", vectorize=args.vectorize)
+    cfg = StopTimeConfig(vectorize=args.vectorize or None)
+    cont = StopTimeConfig(mode="continuous", vectorize=args.vectorize or None)
     paths, states, n_tasks = make_states(robot, box, args.states, args.tasks, args.seed)
     S = args.states
     ts_prev = jnp.full((S,), cfg.t_wc)
@@ -273,7 +274,11 @@ def main():
         idx = np.arange(b) % S
         pb, sb = _take(paths, idx), _take(states, idx)
         tpb = jnp.full((b,), cfg.t_wc)
-        w = _median_time(solve, box, pb, sb, tpb, reps=3)
+        try:
+            w = _median_time(solve, box, pb, sb, tpb, reps=3)
+        except Exception as e:  # XLA's RESOURCE_EXHAUSTED: report the size, go on
+            print(f"| {b} | {type(e).__name__}: {str(e).splitlines()[0][:80]} | – | – | – |")
+            continue
         if dev.platform == "cpu":
             w2 = _median_time(seq, box, pb, sb, tpb, reps=3)
             loop = f"{w2 * 1e3:.2f} ms | {b / w2:,.0f}"
@@ -320,7 +325,7 @@ def main():
     row("continuous, ParamBox (certificate)", ts_c, f_c, w_c, f"{t_c / C * 1e3:.2f} ms")
     row("samples, nominal RobotModel (Case 2)", ts_n, f_n, w_n, "")
     if args.direct:
-        direct = StopTimeConfig(mode="continuous", corners=False, vectorize=args.vectorize)
+        direct = StopTimeConfig(mode="continuous", corners=False, vectorize=args.vectorize or None)
         solve_d = solver(direct)
         rd = _block(solve_d(box, pc, stc, tpc))
         t_d = _median_time(solve_d, box, pc, stc, tpc, reps=1)

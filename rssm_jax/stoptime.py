@@ -36,6 +36,19 @@ Solver (:func:`stop_time`), fixed work per call so that it jits and vmaps:
 
 The returned T always has m(T) <= 0 (as computed, outward rounding on) when feasible.
 
+Restarts (:func:`restart_time`): the same solver times the restart ramp of
+:func:`~rssm_jax.trajectory.restart_timing` from rest (γ̇ from 0 to 1 / t_n in T): the
+shortest ramp whose torques stay inside the limits, searched on scale × [t_min, t_wc]
+with scale = t_ramp_min / t_min (a :class:`Transition` carries which law a lane times,
+so one batched solve serves runs that stop and runs that restart). A fixed 0.5 s ramp
+from a pose near the gravity limit demanded up to 3.8 τ_max in the closed loop (the
+plant saturated and left its path); the solved ramp is torque-feasible at its samples.
+In ``continuous`` mode a ramp is still checked at its K samples, not certified over
+sub-intervals: a ramp covers ~10× the γ-range of a stop, and over such a range the
+enclosure of q alone is so wide that no ramp certifies (T = 1.4 s at γ = 0.467 on the
+Panda: m = 3.29 over sub-intervals against 5e-4 at the samples). The stop, which is what
+keeps the human safe, keeps its certificate.
+
 Bad input, documented: T <= 0, T_prev outside [t_min, t_wc], γ* outside [0, 1], γ̇* < 0,
 or a non-finite value in the state, T, T_prev or the path raise a ValueError naming it
 when the inputs are concrete (eager calls); under jit/vmap (tracers) no error can be
@@ -61,6 +74,7 @@ from rssm_jax.trajectory import (
     TimingState,
     joint_state,
     path_eval,
+    restart_timing,
     stop_timing,
     stop_timing_enclosure,
 )
@@ -68,10 +82,16 @@ from rssm_jax.trajectory import (
 __all__ = [
     "StopTimeConfig",
     "StopTimeResult",
+    "Transition",
     "MODES",
     "stop_margin",
     "stop_objective",
     "stop_time",
+    "stop_transition",
+    "restart_margin",
+    "restart_time",
+    "restart_transition",
+    "transition_time",
     "valid_inputs",
 ]
 
@@ -96,6 +116,10 @@ class StopTimeConfig:
     brackets: brackets refined; None picks 1 when w1 <= w0 (then eq. 9 increases with T
       and only the lowest bracket can hold the optimum) and 2 otherwise (both sides of
       T_prev).
+    vectorize: evaluate the candidates (grid, samples, corners) with ``vmap`` (True) or
+      ``lax.map`` (False); None: vmap on accelerators, lax.map on XLA:CPU (which compiles
+      it 3-6× faster and runs it no slower). The results agree to rounding.
+    corners: the continuous mode's corner form (module docstring).
     """
 
     grid: int = _static(default=32)
@@ -109,7 +133,7 @@ class StopTimeConfig:
     mode: str = _static(default="samples")
     method: str = _static(default="regressor")
     brackets: int | None = _static(default=None)
-    vectorize: bool = _static(default=False)
+    vectorize: bool | None = _static(default=None)
     corners: bool = _static(default=True)
 
     def __post_init__(self):
@@ -157,6 +181,46 @@ class StopTimeResult:
     margin: jax.Array
     feasible: jax.Array
     iters: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Transition:
+    """The timing law a solve is about; every leaf is () and may vary across a vmapped
+    batch, so one solve serves runs that stop and runs that restart.
+
+    state: the timing where the law begins (at t* for a stop; a restart starts at rest at
+      state.gamma, the rest of the state unused).
+    restart: () bool; False: the stop law of eq. 3 lasting T; True: the restart ramp of
+      :func:`~rssm_jax.trajectory.restart_timing` (γ̇ from 0 to 1 / t_n in T).
+    t_n: () s, the task's nominal duration (restart only).
+    scale: () the durations searched are scale × [t_min, t_wc] (1 for a stop).
+    """
+
+    state: TimingState
+    restart: jax.Array
+    t_n: jax.Array
+    scale: jax.Array
+
+
+def stop_transition(state: TimingState) -> Transition:
+    """The stop law of eq. 3 from ``state`` (the timing at t*)."""
+    g = jnp.asarray(state.gamma, dtype=jnp.result_type(state.gamma, float))
+    one = jnp.ones_like(g)
+    return Transition(state, jnp.zeros(g.shape, bool), one, one)
+
+
+def restart_transition(gamma0, t_n, t_ramp_min, cfg: StopTimeConfig) -> Transition:
+    """The restart ramp from rest at γ0, its duration searched on [t_ramp_min,
+    t_ramp_min t_wc / t_min] (s); t_n (s) the task's nominal duration."""
+    g = jnp.asarray(gamma0, dtype=jnp.result_type(gamma0, float))
+    z = jnp.zeros_like(g)
+    return Transition(
+        TimingState(g, z, z),
+        jnp.ones(g.shape, bool),
+        jnp.asarray(t_n, g.dtype) + z,
+        jnp.asarray(t_ramp_min, g.dtype) / cfg.t_min + z,
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -234,6 +298,12 @@ def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
             )
 
 
+def _valid_transition(path: Path, tr: Transition, ts_prev=None, cfg=None) -> jax.Array:
+    ok = valid_inputs(path, tr.state, ts_prev=ts_prev, cfg=cfg)
+    ok &= jnp.isfinite(tr.t_n) & (tr.t_n > 0) & jnp.isfinite(tr.scale) & (tr.scale > 0)
+    return ok
+
+
 def _sanitise(path: Path, state: TimingState, ok):
     """Replaces bad values by harmless ones so that masked-out lanes stay NaN-free."""
     w = jnp.where(jnp.isfinite(path.waypoints), path.waypoints, 0.0)
@@ -300,14 +370,30 @@ def _reversal_margin(state: TimingState, T):
     return -num / den
 
 
-def _ratio_at(cfg: StopTimeConfig, model, path: Path, state: TimingState, T, k):
-    """Torque ratio () of stop sample k (``samples``) or sub-interval k (``continuous``)."""
+def _law_timing(tr: Transition, T, s):
+    """The timing s T (s) into the transition of duration T."""
+    stop = stop_timing(tr.state, T, s * T)
+    ramp = restart_timing(tr.state.gamma, s * T, tr.t_n, T)
+    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+
+
+def _law_enclosure(tr: Transition, T, s_lo, s_hi, s_k):
+    """Interval timing over [s_lo T, s_hi T] of a stop of duration T; for a restart the
+    point timing at s_k T as a degenerate interval (see the module docstring)."""
+    stop = stop_timing_enclosure(tr.state, T, s_lo, s_hi)
+    ramp = jax.tree.map(iv.as_interval, _law_timing(tr, T, s_k))
+    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+
+
+def _ratio_at(cfg: StopTimeConfig, model, path: Path, tr: Transition, T, k):
+    """Torque ratio () of sample k (``samples``) or sub-interval k (``continuous``) of
+    the transition lasting T (s)."""
     K = cfg.samples
     k = jnp.asarray(k, dtype=jnp.result_type(T, float))
     if cfg.mode == "samples":
-        timing = stop_timing(state, T, (k / (K - 1)) * T)
+        timing = _law_timing(tr, T, k / (K - 1))
         return _torque_ratio(model, *joint_state(path, timing), cfg.method)
-    timing = stop_timing_enclosure(state, T, k / K, (k + 1.0) / K)
+    timing = _law_enclosure(tr, T, k / K, (k + 1.0) / K, k / (K - 1))
     if not cfg.corners:
         return _torque_ratio(model, *joint_state(path, timing), cfg.method)
     return _continuous_ratio(cfg, model, path, timing)
@@ -357,25 +443,34 @@ def _continuous_ratio(cfg: StopTimeConfig, model, path: Path, timing: TimingStat
 
 
 def _map(cfg: StopTimeConfig, f, xs):
-    return jax.vmap(f)(xs) if cfg.vectorize else jax.lax.map(f, xs)
+    vec = cfg.vectorize if cfg.vectorize is not None else jax.default_backend() != "cpu"
+    return jax.vmap(f)(xs) if vec else jax.lax.map(f, xs)
 
 
-def _pieces(cfg: StopTimeConfig, model, path: Path, state: TimingState, T):
-    """(K + 1,) the pieces whose maximum is the margin: K torque ratios − 1, reversal."""
+def _reversal(tr: Transition, T):
+    # A restart ramp never reverses: γ̇ = p0 / t_n >= 0.
+    return jnp.where(tr.restart, -1.0, _reversal_margin(tr.state, T))
+
+
+def _pieces(cfg: StopTimeConfig, model, path: Path, tr: Transition, x):
+    """(K + 1,) the pieces whose maximum is the margin at the solver's x (duration
+    x · tr.scale): K torque ratios − 1, reversal."""
+    T = x * tr.scale
     ks = jnp.arange(cfg.samples)
-    ratio = _map(cfg, lambda k: _ratio_at(cfg, model, path, state, T, k), ks)
-    return jnp.concatenate([ratio - 1.0, _reversal_margin(state, T)[None]])
+    ratio = _map(cfg, lambda k: _ratio_at(cfg, model, path, tr, T, k), ks)
+    return jnp.concatenate([ratio - 1.0, _reversal(tr, T)[None]])
 
 
-def _piece_at(cfg, model, path, state, T, j):
+def _piece_at(cfg, model, path, tr, x, j):
     """Piece j of :func:`_pieces` alone (j = K is the reversal condition)."""
     K = cfg.samples
-    r = _ratio_at(cfg, model, path, state, T, jnp.minimum(j, K - 1)) - 1.0
-    return jnp.where(j == K, _reversal_margin(state, T), r)
+    T = x * tr.scale
+    r = _ratio_at(cfg, model, path, tr, T, jnp.minimum(j, K - 1)) - 1.0
+    return jnp.where(j == K, _reversal(tr, T), r)
 
 
-def _margin_impl(cfg: StopTimeConfig, model, path: Path, state: TimingState, T):
-    return jnp.max(_pieces(cfg, model, path, state, T))
+def _margin_impl(cfg: StopTimeConfig, model, path: Path, tr: Transition, x):
+    return jnp.max(_pieces(cfg, model, path, tr, x))
 
 
 def _active_tangent(cfg, primals, tangents, j):
@@ -387,8 +482,8 @@ def _active_tangent(cfg, primals, tangents, j):
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def _margin(cfg, model, path, state, T):
-    return _margin_impl(cfg, model, path, state, T)
+def _margin(cfg, model, path, tr, x):
+    return _margin_impl(cfg, model, path, tr, x)
 
 
 @_margin.defjvp
@@ -398,13 +493,13 @@ def _margin_jvp(cfg, primals, tangents):
     return jnp.max(pieces), _active_tangent(cfg, primals, tangents, jnp.argmax(pieces))
 
 
-def _value_and_slope(cfg, model, path, state, T):
+def _value_and_slope(cfg, model, path, tr, T):
     """(m(T) with outward rounding, dm/dT of its active piece) for Newton steps."""
-    pieces = _pieces(cfg, model, path, state, T)
+    pieces = _pieces(cfg, model, path, tr, T)
     j = jnp.argmax(pieces)
     with iv.outward_rounding(False):
         _, dm = jax.jvp(
-            lambda t: _piece_at(cfg, model, path, state, t, j), (T,), (jnp.ones_like(T),)
+            lambda t: _piece_at(cfg, model, path, tr, t, j), (T,), (jnp.ones_like(T),)
         )
     return jnp.max(pieces), dm
 
@@ -422,11 +517,32 @@ def stop_margin(model, path: Path, state: TimingState, T, cfg: StopTimeConfig | 
     _check_model(model)
     _raise_if_invalid("stop_margin", path, state, T=T)
     T = jnp.asarray(T, dtype=jnp.result_type(T, float))
-    ok = valid_inputs(path, state, T=T)
-    path_s, state_s = _sanitise(path, state, ok)
-    T_s = jnp.where(ok, T, cfg.t_wc)
-    m = _margin(cfg, model, path_s, state_s, T_s)
+    return _transition_margin(model, path, stop_transition(state), T, cfg)
+
+
+def _transition_margin(model, path, tr: Transition, T, cfg):
+    ok = _valid_transition(path, tr) & jnp.isfinite(T) & (T > 0.0)
+    path_s, state_s = _sanitise(path, tr.state, ok)
+    tr_s = dataclasses.replace(
+        tr, state=state_s, t_n=jnp.where(ok, tr.t_n, 1.0), scale=jnp.where(ok, tr.scale, 1.0)
+    )
+    x = jnp.where(ok, T / tr_s.scale, cfg.t_wc)
+    m = _margin(cfg, model, path_s, tr_s, x)
     return jnp.where(ok, m, jnp.inf)
+
+
+def restart_margin(model, path: Path, gamma0, T, t_n, cfg: StopTimeConfig | None = None):
+    """The restart margin () for a ramp of T (s) from rest at γ0 (t_n: the task's
+    nominal duration, s): m <= 0 means the ramp of :func:`~rssm_jax.trajectory.
+    restart_timing` is torque-feasible for every robot of ``model``. As
+    :func:`stop_margin` otherwise."""
+    cfg = StopTimeConfig() if cfg is None else cfg
+    _check_model(model)
+    z = jnp.zeros_like(jnp.asarray(gamma0, dtype=jnp.result_type(gamma0, float)))
+    _raise_if_invalid("restart_margin", path, TimingState(jnp.asarray(gamma0) + z, z, z), T=T)
+    T = jnp.asarray(T, dtype=jnp.result_type(T, float))
+    tr = restart_transition(gamma0, t_n, cfg.t_min, cfg)
+    return _transition_margin(model, path, tr, T, cfg)
 
 
 def _check_model(model):
@@ -444,7 +560,7 @@ def stop_objective(T, ts_prev, cfg: StopTimeConfig):
 # --------------------------------------------------------------------------------------
 
 
-def _refine(cfg, model, path, state, t_inf, t_fea, m_inf, m_fea):
+def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
     """Safeguarded Newton on one bracket (t_inf infeasible, t_fea feasible ends, s).
 
     Returns the best feasible point found, its margin and the evaluations spent. Margins
@@ -468,7 +584,7 @@ def _refine(cfg, model, path, state, t_inf, t_fea, m_inf, m_fea):
 
     def body(_, c):
         t_inf, t_fea, m_fea, t, done, n = c
-        m, dm = _value_and_slope(cfg, model, path, state, t)
+        m, dm = _value_and_slope(cfg, model, path, tr, t)
         feas = m <= 0.0
         t_inf_n = jnp.where(feas, t_inf, t)
         t_fea_n = jnp.where(feas, t, t_fea)
@@ -496,13 +612,17 @@ def _refine(cfg, model, path, state, t_inf, t_fea, m_inf, m_fea):
     return t_fea, m_fea, n
 
 
-def _solve(model, path, state, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
+def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
+    """The solve in the solver's units x ∈ [t_min, t_wc] (duration x · tr.scale); ts_prev
+    in those units too. Returns ts in seconds."""
     ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
     dtype = ts_prev.dtype
-    ok = valid_inputs(path, state, ts_prev=ts_prev, cfg=cfg)
-    path, state = _sanitise(path, state, ok)
+    ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg)
+    path, state = _sanitise(path, tr.state, ok)
+    scale = jnp.where(ok, tr.scale, 1.0)
+    tr = dataclasses.replace(tr, state=state, t_n=jnp.where(ok, tr.t_n, 1.0), scale=scale)
     ts_prev = jnp.where(ok, ts_prev, cfg.t_wc)
-    margin = functools.partial(_margin, cfg, model, path, state)
+    margin = functools.partial(_margin, cfg, model, path, tr)
 
     # 1. grid (and T_prev), outward rounding on.
     Tg = cfg.grid_points(dtype)
@@ -527,7 +647,7 @@ def _solve(model, path, state, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
     m_fea_safe = jnp.where(has, m_fea, -1.0)
     if cfg.newton_iters > 0:
         t_ref, m_ref, n_ref = jax.vmap(
-            lambda ti, tf, mi, mf: _refine(cfg, model, path, state, ti, tf, mi, mf)
+            lambda ti, tf, mi, mf: _refine(cfg, model, path, tr, ti, tf, mi, mf)
         )(t_inf, t_fea, m_inf_safe, m_fea_safe)
     else:  # grid only
         t_ref, m_ref, n_ref = t_fea, m_fea, jnp.zeros(sel.shape, jnp.int32)
@@ -547,7 +667,7 @@ def _solve(model, path, state, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
     m = jnp.where(any_f, cand_m[best], mg[-1])
     iters = jnp.sum(jnp.where(has, n_ref, 0)).astype(jnp.int32)
     return StopTimeResult(
-        ts=jnp.where(ok, ts, cfg.t_wc),
+        ts=jnp.where(ok, ts, cfg.t_wc) * scale,
         margin=jnp.where(ok, m, jnp.inf),
         feasible=ok & any_f,
         iters=jnp.where(ok, iters, 0),
@@ -572,4 +692,38 @@ def stop_time(
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
     _raise_if_invalid("stop_time", path, state, ts_prev=ts_prev, cfg=cfg)
-    return _solve_jit(model, path, state, ts_prev, cfg)
+    return _solve_jit(model, path, stop_transition(state), ts_prev, cfg)
+
+
+def restart_time(
+    model, path: Path, gamma0, t_n, t_ramp_min, cfg: StopTimeConfig | None = None
+) -> StopTimeResult:
+    """The shortest torque-feasible restart ramp from rest at γ0 (DESIGN.md §4's restart
+    law, γ̇ from 0 to 1 / t_n): ts (s) in [t_ramp_min, t_ramp_min t_wc / t_min], searched
+    as :func:`stop_time` searches T (same grid, Newton and ``cfg.mode``) with eq. 9 reduced
+    to the shortest ramp. feasible=False (ts the longest ramp) when none is: the robot
+    cannot restart here under the model's torque limits. Single-sample, like stop_time.
+    """
+    cfg = StopTimeConfig() if cfg is None else cfg
+    _check_model(model)
+    z = jnp.zeros_like(jnp.asarray(gamma0, dtype=jnp.result_type(gamma0, float)))
+    _raise_if_invalid("restart_time", path, TimingState(jnp.asarray(gamma0) + z, z, z))
+    if _concrete(t_n, t_ramp_min):
+        for name, v in (("t_n", t_n), ("t_ramp_min", t_ramp_min)):
+            if not (np.isfinite(float(v)) and float(v) > 0):
+                raise ValueError(f"restart_time: {name} = {float(v)!r} s; need a finite value > 0")
+    tr = restart_transition(gamma0, t_n, t_ramp_min, cfg)
+    return transition_time(model, path, tr, cfg.t_min, cfg)
+
+
+def transition_time(
+    model, path: Path, tr: Transition, ts_prev, cfg: StopTimeConfig | None = None
+) -> StopTimeResult:
+    """:func:`stop_time` or :func:`restart_time` chosen per lane by ``tr.restart`` (one
+    solve for a batch in which some runs move and others wait to restart). ts_prev is in
+    the solver's units (the previous stop time for a stop; t_min for a restart, which
+    makes eq. 9 the shortest ramp). No eager input checks: the lane is flagged
+    infeasible instead."""
+    cfg = StopTimeConfig() if cfg is None else cfg
+    _check_model(model)
+    return _solve_jit(model, path, tr, ts_prev, cfg)

@@ -3,9 +3,10 @@
 Layout of ``out_dir`` (default ``results/<study.name>``):
 
 ``chunks/chunk_0000.json``, ``chunk_0001.json``, ... (one per chunk)
-    the per-run metrics of one chunk of runs, written atomically (temp file + rename)
-    with the config hash; a restarted study skips the chunks already there for the same
-    hash, so nothing computed is lost to a crash.
+    the per-run metrics of one chunk of runs (``study.chunk_runs`` runs, 0: all, under
+    every payload bound: the chunk's runs × bounds are one simulated batch), written
+    atomically (temp file + rename) with the config hash; a restarted study skips the
+    chunks already there for the same hash, so nothing computed is lost to a crash.
 ``runs.csv``, ``summary.csv``, ``table1.md``, ``table1.tex``, ``provenance.json``
     written (atomically) once every chunk is done.
 
@@ -20,6 +21,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -114,6 +116,16 @@ def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
     return sim.RunInputs(path, trues, phases, model)
 
 
+def _bar(progress, total):
+    """A tqdm bar over simulated seconds (its ETA an upper bound: a chunk ends once all
+    its runs are done), where a progress callback is given and stderr is a terminal."""
+    if progress is None or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sim-s", desc="simulated", dynamic_ncols=True)
+
+
 def _metrics_rows(m: sim.RunMetrics, bound: float, runs: range) -> list[dict]:
     rows = []
     for k, r in enumerate(runs):
@@ -153,33 +165,50 @@ def run_study(
     simcfg = cfg.sim()
     paths, keys = _tasks(cfg, robot, R)
     say(f"{R} tasks drawn ({time.perf_counter() - t0:.1f} s)")
-    rows = []
-    chunk = 0
-    for b in bounds:
-        for start in range(0, R, per):
-            runs = range(start, min(R, start + per))
-            path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
-            chunk += 1
-            if os.path.exists(path):
-                with open(path) as fh:
-                    saved = json.load(fh)
-                if saved.get("config_sha256") == digest:
-                    rows += saved["rows"]
-                    say(f"payload {b} kg runs {runs.start}-{runs.stop - 1}: resumed from {path}")
-                    continue
-            inputs = _inputs(cfg, robot, paths, keys, b, slice(runs.start, runs.stop))
-            tc = time.perf_counter()
+    rows, todo = [], []
+    for chunk, start in enumerate(range(0, R, per)):
+        runs = range(start, min(R, start + per))
+        path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
+        if os.path.exists(path):
+            with open(path) as fh:
+                saved = json.load(fh)
+            if saved.get("config_sha256") == digest:
+                rows += saved["rows"]
+                say(f"runs {runs.start}-{runs.stop - 1}: resumed from {path}")
+                continue
+        todo.append((path, runs))
+    bar = _bar(progress, len(todo) * simcfg.horizon_s)
+    for path, runs in todo:
+        # One batch: the chunk's runs under every bound (bound-major).
+        parts = [_inputs(cfg, robot, paths, keys, b, slice(runs.start, runs.stop)) for b in bounds]
+        inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+        tc = time.perf_counter()
+        seen = [0.0]
 
-            def tick(t_sim, n_done, n, b=b, runs=runs, tc=tc):
-                say(
-                    f"payload {b} kg runs {runs.start}-{runs.stop - 1}: simulated {t_sim:.1f} s, "
-                    f"{n_done}/{n} done, {time.perf_counter() - tc:.0f} s"
-                )
+        def tick(t_sim, n_done, n, runs=runs, tc=tc, seen=seen):
+            line = (
+                f"runs {runs.start}-{runs.stop - 1} x {len(bounds)} bounds: simulated "
+                f"{t_sim:.1f} s, {n_done}/{n} done, {time.perf_counter() - tc:.0f} s"
+            )
+            if bar is None:
+                say(line)
+            else:
+                bar.update(t_sim - seen[0])
+                bar.set_postfix_str(f"{n_done}/{n} runs done")
+            seen[0] = t_sim
 
-            m, _ = sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick)
-            new = _metrics_rows(m, b, runs)
-            _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
-            rows += new
+        m, _ = sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick)
+        if bar is not None:  # the loop exits once every run is done: skip the rest
+            bar.update(simcfg.horizon_s - seen[0])
+        new, n = [], len(runs)
+        for i, b in enumerate(bounds):
+            part = jax.tree.map(lambda x, i=i, n=n: x[i * n : (i + 1) * n], m)
+            new += _metrics_rows(part, b, runs)
+        _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
+        say(f"runs {runs.start}-{runs.stop - 1}: {path} ({time.perf_counter() - tc:.0f} s)")
+        rows += new
+    if bar is not None:
+        bar.close()
     import pandas as pd
 
     df = pd.DataFrame(rows).sort_values(["payload_bound_kg", "run"]).reset_index(drop=True)

@@ -11,8 +11,12 @@ t* = t0 + t_r. A check at t0 (:func:`check`):
   An infeasible solve is handled conservatively: T = t_wc for the radii and the stop.
 * STOPPING: once the stop is over (t ≥ t* + T), STOPPED.
 * STOPPED: restarts when every zone of the robot at rest, radius r_v + v_h (t_r + T) + ξ
-  with T the stop time solved at this check from rest (the zone the robot has the moment
-  it restarts), clears every human capsule by ``hysteresis``.
+  with T the stop time from rest (the zone the robot has the moment it restarts), clears
+  every human capsule by ``hysteresis``, and a torque-feasible restart ramp exists: its
+  duration is solved at this check (:func:`~rssm_jax.stoptime.restart_time`, at least
+  ``t_ramp``). A fixed ramp is not safe to use: from a pose near the gravity limit the
+  0.5 s ramp demanded up to 3.8 τ_max and the plant left its path. The same batched solve
+  serves the runs that move (a stop) and those that wait (a restart).
 * A run starts STOPPED at γ = 0 and starts its task, on the nominal law, at the first
   check that clears (a robot must not start inside a human's zone).
 * RESTARTING: labelled MOVING again when the ramp is over.
@@ -56,8 +60,9 @@ NOMINAL_LAW, RESTART_LAW, STOP_LAW = 0, 1, 2
 
 @dataclasses.dataclass(frozen=True)
 class SupervisorConfig:
-    """t_ramp (s) of the restart law; hysteresis (m) of the restart clearance;
-    t_n (s) the nominal duration of the task."""
+    """t_ramp (s): the shortest restart ramp (the solve searches [t_ramp, t_ramp t_wc /
+    t_min]); hysteresis (m) of the restart clearance; t_n (s) the nominal duration of the
+    task."""
 
     t_ramp: float = 0.5
     hysteresis: float = 0.05
@@ -76,7 +81,7 @@ class SupervisorConfig:
 @dataclasses.dataclass(frozen=True)
 class Law:
     """A timing law: kind () int (NOMINAL/RESTART/STOP), t0 () s its start, state0 the
-    timing at t0, T () s the stop time (STOP only)."""
+    timing at t0, T () s the stop time (STOP) or the ramp's duration (RESTART)."""
 
     kind: jax.Array
     t0: jax.Array
@@ -140,8 +145,8 @@ def law_timing(law: Law, t, cfg: SupervisorConfig) -> TimingState:
     nominal = TimingState(
         g, jnp.where(g < 1.0, 1.0 / cfg.t_n, 0.0).astype(g.dtype), jnp.zeros_like(g)
     )
-    restart = restart_timing(g0, dt, cfg.t_n, cfg.t_ramp)
     T = jnp.where(law.T > 0, law.T, 1.0)
+    restart = restart_timing(g0, dt, cfg.t_n, T)
     stop = stop_timing(law.state0, T, dt)
     stop = TimingState(jnp.minimum(stop.gamma, 1.0), stop.gamma_dot, stop.gamma_ddot)
     out = _select(law.kind == RESTART_LAW, restart, nominal)
@@ -156,6 +161,14 @@ _T_EPS = 1e-9
 def reference_timing(state: SupervisorState, t, cfg: SupervisorConfig) -> TimingState:
     """The timing the reference follows at t: next_law from switch_t on."""
     return law_timing(_select(t >= state.switch_t - _T_EPS, state.next_law, state.law), t, cfg)
+
+
+def _rest_stop_time(ts_prev, cfg: stoptime.StopTimeConfig):
+    """The stop time from rest: every T gives the same (resting) torques, so where the
+    restart ramp is feasible (its first sample is this rest) eq. 9's optimum over the
+    solver's candidates is t_min or T_prev."""
+    obj = lambda T: stoptime.stop_objective(T, ts_prev, cfg)
+    return jnp.where(obj(cfg.t_min) <= obj(ts_prev), cfg.t_min, ts_prev)
 
 
 def check(
@@ -176,15 +189,24 @@ def check(
     model: the planning model of the stop-time solver (ParamBox: IA-RNEA, RobotModel:
     nominal); nominal: the RobotModel whose kinematics give the zones.
     """
-    # The law in force from now on (a committed switch has happened by t).
-    law = _select(t >= state.switch_t - _T_EPS, state.next_law, state.law)
-    state = dataclasses.replace(state, law=law, next_law=law, switch_t=jnp.asarray(t, t.dtype))
+    # The law in force now; a switch still pending (t_r longer than a check) stays pending.
+    switched = t >= state.switch_t - _T_EPS
+    law = _select(switched, state.next_law, state.law)
+    state = dataclasses.replace(state, law=law)
     mode = state.mode
     moving = (mode == MOVING) | (mode == RESTARTING)
+    waiting = mode == STOPPED
 
     t_star = t + safety_cfg.t_r
     s_star = law_timing(law, t_star, scfg)
-    res = stoptime.stop_time(model, path, s_star, state.ts_prev, stcfg)
+    here = law_timing(law, t, scfg)
+    # One solve per run: the stop from t* while moving, the restart ramp from here when
+    # stopped (other modes use neither).
+    stop_tr = stoptime.stop_transition(s_star)
+    ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
+    tr = _select(waiting, ramp_tr, stop_tr)
+    ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
+    res = stoptime.transition_time(model, path, tr, ts_prev, stcfg)
     T = jnp.where(res.feasible, res.ts, stcfg.t_wc)
     radii = safety.zone_radii(nominal, safety_cfg, q, qd, T, (path, s_star), human)
     dang = safety.danger(nominal, safety_cfg, q, radii, human)
@@ -192,6 +214,7 @@ def check(
     # MOVING / RESTARTING: metrics, then a stop if in danger.
     stop_now = moving & dang
     stop_law = Law(jnp.int32(STOP_LAW), t_star, s_star, T)
+    pending = ~switched & ~stop_now
     new = dataclasses.replace(
         state,
         ts=jnp.where(moving, T, state.ts),
@@ -202,29 +225,28 @@ def check(
         sum_radii=state.sum_radii + jnp.where(moving, radii, 0.0),
         n_stops=state.n_stops + stop_now.astype(jnp.int32),
         n_infeasible=state.n_infeasible + (moving & ~res.feasible).astype(jnp.int32),
-        next_law=_select(stop_now, stop_law, law),
-        switch_t=jnp.where(stop_now, t_star, state.switch_t),
+        next_law=_select(stop_now, stop_law, _select(pending, state.next_law, law)),
+        switch_t=jnp.where(stop_now, t_star, jnp.where(pending, state.switch_t, t)),
     )
-    g_now = law_timing(law, t, scfg).gamma
+    g_now = here.gamma
     mode_new = jnp.where(stop_now, STOPPING, mode)
     # RESTARTING → MOVING once the ramp is over.
-    ramp_over = (law.kind == RESTART_LAW) & (t - law.t0 >= scfg.t_ramp)
+    ramp_over = (law.kind == RESTART_LAW) & (t - law.t0 >= law.T - _T_EPS)
     mode_new = jnp.where((mode == RESTARTING) & ~stop_now & ramp_over, MOVING, mode_new)
     # STOPPING → STOPPED at the end of the stop.
     stop_over = (law.kind == STOP_LAW) & (t >= law.t0 + law.T - _T_EPS)
     mode_new = jnp.where((mode == STOPPING) & stop_over, STOPPED, mode_new)
-    # STOPPED → RESTARTING when the zones at rest clear the human by the hysteresis; at
-    # γ = 0 (the start) the task begins on the nominal law instead.
-    rest = safety.rest_radii(safety_cfg, T) + scfg.hysteresis
-    clear = ~safety.danger(nominal, safety_cfg, q, rest, human)
-    restart = (mode == STOPPED) & clear
-    here = law_timing(law, t, scfg)
+    # STOPPED → RESTARTING when the zones at rest clear the human by the hysteresis and
+    # the ramp is feasible; at γ = 0 (the start) the task begins on the nominal law.
+    rest = safety.rest_radii(safety_cfg, _rest_stop_time(state.ts_prev, stcfg))
+    clear = ~safety.danger(nominal, safety_cfg, q, rest + scfg.hysteresis, human)
+    restart = waiting & clear & res.feasible
     at_start = here.gamma <= 0.0
     tt = jnp.asarray(t, t.dtype)
     restart_law = _select(
         at_start,
         Law(jnp.int32(NOMINAL_LAW), tt, here, jnp.zeros_like(tt)),
-        Law(jnp.int32(RESTART_LAW), tt, here, jnp.zeros_like(tt)),
+        Law(jnp.int32(RESTART_LAW), tt, here, res.ts),
     )
     new = dataclasses.replace(
         new,

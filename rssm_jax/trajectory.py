@@ -340,6 +340,10 @@ def stop_timing_enclosure(state0: TimingState, T, s_lo, s_hi) -> TimingState:
     return TimingState(gamma, gd, gdd)
 
 
+def _P(u):  # ∫p0 = 5u⁴/2 − 3u⁵ + u⁶, increasing on [0, 1]
+    return u**4 * (2.5 + u * (-3.0 + u))
+
+
 def restart_timing(gamma0, t, t_n, t_ramp=0.5) -> TimingState:
     """The restart law: γ̇ ramps from 0 to 1 / t_n over ``t_ramp`` (s), then nominal.
 
@@ -353,8 +357,7 @@ def restart_timing(gamma0, t, t_n, t_ramp=0.5) -> TimingState:
     t_n = jnp.asarray(t_n, t.dtype)
     t_ramp = jnp.asarray(t_ramp, t.dtype)
     u = jnp.clip(t / t_ramp, 0.0, 1.0)
-    P = u**4 * (2.5 + u * (-3.0 + u))
-    g = gamma0 + (t_ramp / t_n) * P + jnp.maximum(t - t_ramp, 0.0) / t_n
+    g = gamma0 + (t_ramp / t_n) * _P(u) + jnp.maximum(t - t_ramp, 0.0) / t_n
     gd = _p0(u) / t_n
     gdd = _p1(u) / (t_ramp * t_n)
     done = g >= 1.0

@@ -13,7 +13,13 @@ jax.config.update("jax_enable_x64", True)
 
 from rssm_jax.dynamics import rnea  # noqa: E402
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
-from rssm_jax.stoptime import StopTimeConfig, stop_margin, stop_time  # noqa: E402
+from rssm_jax.stoptime import (  # noqa: E402
+    StopTimeConfig,
+    restart_margin,
+    restart_time,
+    stop_margin,
+    stop_time,
+)
 from rssm_jax.trajectory import (  # noqa: E402
     TaskConfig,
     TimingState,
@@ -124,6 +130,33 @@ def test_solution_feasible_and_near_dense_scan_optimum(box, batch, solved):
     assert np.all(np.abs(gaps) <= 0.5e-3), gaps
     # A stop starting at rest on a waypoint is trivially short: the grid's t_min.
     assert np.any(np.asarray(res.ts) > CFG.t_min)
+
+
+def test_restart_ramp_is_shortest_feasible(box, tasks):
+    """The solved restart ramp is feasible and within a scan step (+ the scaled tol) of
+    the shortest feasible ramp of a dense scan; an aggressive t_ramp_min (10 ms) makes
+    most ramps longer than it."""
+    t_min_ramp, step = 0.01, 2.5e-3
+    rng = np.random.default_rng(3)
+    paths = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[tasks[i % N_TASKS] for i in range(B)])
+    g0 = jnp.asarray(rng.uniform(0.0, 0.95, B))
+    t_n = float(tasks[0].duration)
+    res = jax.jit(jax.vmap(lambda p, g: restart_time(box, p, g, t_n, t_min_ramp, CFG)))(paths, g0)
+    Ts = jnp.arange(t_min_ramp, 1.0, step)
+    per_T = jax.vmap(lambda p, g, T: restart_margin(box, p, g, T, t_n, CFG), in_axes=(0, 0, None))
+    m = np.asarray(jax.jit(lambda Ts: jax.lax.map(lambda T: per_T(paths, g0, T), Ts).T)(Ts))
+    m_ts = np.asarray(jax.vmap(lambda p, g, T: restart_margin(box, p, g, T, t_n, CFG))(
+        paths, g0, res.ts))
+    longer = 0
+    for i in range(B):
+        feas = m[i] <= 0
+        assert feas.any() and bool(res.feasible[i]), i
+        assert m_ts[i] <= 0.0, i
+        t_scan = float(Ts[np.argmax(feas)])
+        assert float(res.ts[i]) >= t_min_ramp
+        assert float(res.ts[i]) - t_scan <= step + CFG.tol * t_min_ramp / CFG.t_min, i
+        longer += float(res.ts[i]) > t_min_ramp + 1e-9
+    assert longer >= B // 2
 
 
 def test_stop_time_monotone_in_payload_bound(robot, tasks):
