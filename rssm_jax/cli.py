@@ -1,4 +1,5 @@
-"""``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--device cpu|gpu]``.
+"""``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N]
+[--device cpu|gpu]``.
 
 ``run`` runs (or resumes) a study: Table 1 metrics per payload bound. ``robustness`` runs
 the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5).
@@ -22,6 +23,12 @@ def main(argv=None) -> int:
         p.add_argument("config", help="a TOML study config, e.g. configs/table1.toml")
         p.add_argument("--out", default=None, help="results folder (default results/<name>)")
         p.add_argument("--runs", type=int, default=None, help="override study.runs")
+        p.add_argument(
+            "--chunk-runs",
+            type=int,
+            default=None,
+            help="override study.chunk_runs (runs per resumable chunk; 0: one batch)",
+        )
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
@@ -34,6 +41,8 @@ def main(argv=None) -> int:
         cfg = load_config(args.config)
         if args.runs is not None:
             cfg = cfg.replace("study", runs=args.runs)
+        if args.chunk_runs is not None:
+            cfg = cfg.replace("study", chunk_runs=args.chunk_runs)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
