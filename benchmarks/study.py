@@ -1,0 +1,178 @@
+"""Times one study config by stage on the device it runs on (issue 6).
+
+    python benchmarks/study.py configs/quick.toml [--runs N] [--json F]
+
+Stages: task draw; compile (the first chunk's wall minus a steady chunk's); the
+simulation's steady wall; and, at the study's batch size (runs × bounds lanes), the
+per-check cost of each part of a check measured alone — the stop-time solve, the zone
+radii and danger test, 5 plant steps (computed-torque control + MJX step) — times the
+checks simulated, against the measured steady wall; then the summary, tables and Fig. 6
+(I/O). The parts are timed in isolation, so their sum need not equal the fused whole.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+
+# isort: off
+import rssm_jax  # noqa: F401
+import jax  # noqa: E402
+# isort: on
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rssm_jax import plant as plant_mod  # noqa: E402
+from rssm_jax import safety, stoptime  # noqa: E402
+from rssm_jax import simulate as sim  # noqa: E402
+from rssm_jax import study as st  # noqa: E402
+from rssm_jax.config import load_config  # noqa: E402
+from rssm_jax.human import human_capsules  # noqa: E402
+from rssm_jax.robot import panda  # noqa: E402
+from rssm_jax.trajectory import joint_state, nominal_timing  # noqa: E402
+
+
+def _median(f, *a, reps=5):
+    jax.block_until_ready(f(*a))
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        jax.block_until_ready(f(*a))
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("config")
+    ap.add_argument("--runs", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config)
+    if args.runs is not None:
+        cfg = cfg.replace("study", runs=args.runs)
+    robot = panda()
+    R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
+    simcfg = cfg.sim()
+    out = {}
+
+    t0 = time.perf_counter()
+    paths, keys = st._tasks(cfg, robot, R)
+    jax.block_until_ready(paths)
+    out["tasks_s"] = time.perf_counter() - t0
+    parts = [st._inputs(cfg, robot, paths, keys, b, slice(0, R)) for b in bounds]
+    inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    L = R * len(bounds)
+
+    chunks = []
+    t1 = time.perf_counter()
+    metrics, _ = sim.simulate(
+        inputs, robot, simcfg, progress=lambda t, d, n: chunks.append((t, time.perf_counter()))
+    )
+    wall = time.perf_counter() - t1
+    walls = np.diff([t1] + [c[1] for c in chunks])
+    steady = float(np.median(walls[1:])) if len(walls) > 1 else float("nan")
+    out.update(
+        lanes=L,
+        simulated_s=chunks[-1][0],
+        simulate_wall_s=wall,
+        first_chunk_s=float(walls[0]),
+        steady_chunk_s=steady,
+        compile_s=float(walls[0] - steady),
+        chunks=len(walls),
+    )
+    n_checks = round(chunks[-1][0] / simcfg.check_dt)
+    per_chunk = max(1, round(simcfg.chunk_s / simcfg.check_dt))
+
+    # The parts of one check at the study's batch size.
+    rng = np.random.default_rng(0)
+    t_n = simcfg.supervisor.t_n
+    states = jax.vmap(lambda t: nominal_timing(t, t_n))(jnp.asarray(rng.uniform(0, t_n, L)))
+    tr = jax.vmap(stoptime.stop_transition)(states)
+    scfg = simcfg.stop_time
+    solve = jax.jit(jax.vmap(lambda m, p, s: stoptime.transition_time(m, p, s, scfg.t_wc, scfg)))
+    q, qd, qdd = jax.vmap(joint_state)(inputs.path, states)
+    T = jnp.full((L,), 0.05)
+    phases = inputs.phase
+
+    def zones(q, qd, p, s, ph, T):
+        h = human_capsules(simcfg.human, 1.0, ph)
+        r = safety.zone_radii(robot, simcfg.safety, q, qd, T, (p, s), h)
+        return safety.danger(robot, simcfg.safety, q, r, h)
+
+    zone = jax.jit(jax.vmap(zones))
+    pl = plant_mod.make_plant(robot, simcfg.plant)
+    fields = jax.vmap(lambda tr_: plant_mod.run_fields(pl, tr_))(inputs.true)
+    data = jax.vmap(lambda q0: plant_mod.init_data(pl, q0))(q)
+
+    def five(f, tr_, d, qr, qdr, qddr):
+        def one(d, _):
+            tau, _ = plant_mod.control(robot, simcfg.plant, d.qpos, d.qvel, qr, qdr, qddr)
+            return plant_mod.step(pl, f, tr_, simcfg.plant, d, tau), None
+
+        return jax.lax.scan(one, d, None, length=simcfg.supervisor_period)[0]
+
+    plant5 = jax.jit(jax.vmap(five))
+    parts_s = {
+        "stop-time solve": _median(solve, inputs.model, inputs.path, tr),
+        "zones + danger": _median(zone, q, qd, inputs.path, states, phases, T),
+        "plant (5 steps)": _median(plant5, fields, inputs.true, data, q, qd, qdd),
+    }
+    out["per_check_s"] = parts_s
+    out["checks"] = n_checks
+    steady_total = steady * (len(walls) - 1) + (walls[0] - out["compile_s"])
+    out["steady_total_s"] = float(steady_total)
+
+    t2 = time.perf_counter()
+    rows = []
+    for i, b in enumerate(bounds):
+        part = jax.tree.map(lambda x, i=i: x[i * R : (i + 1) * R], metrics)
+        rows += st._metrics_rows(part, b, range(R))
+    import pandas as pd
+
+    from rssm_jax.plots import fig6_boxplots
+
+    df = pd.DataFrame(rows)
+    summary = st.summarise(df)
+    with tempfile.TemporaryDirectory() as d:
+        df.to_csv(os.path.join(d, "runs.csv"))
+        with open(os.path.join(d, "t.md"), "w") as fh:
+            fh.write(st.table1_markdown(summary))
+        fig6_boxplots(df, os.path.join(d, "fig6"))
+    out["io_s"] = time.perf_counter() - t2
+
+    dev = jax.devices()[0]
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    info = dict(device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
+                jax=jax.__version__, python=platform.python_version(),
+                XLA_FLAGS=os.environ.get("XLA_FLAGS", ""), git_commit=commit,
+                config=args.config, runs=R, bounds=len(bounds), checks_per_chunk=per_chunk)
+    print("# Study by stage\n")
+    for k, v in info.items():
+        print(f"- {k}: `{v}`")
+    print("\n| stage | s | note |\n| --- | --- | --- |")
+    print(f"| task draw | {out['tasks_s']:.1f} | {R} tasks |")
+    print(f"| compile (first chunk − steady chunk) | {out['compile_s']:.1f} | |")
+    print(f"| simulation, steady | {steady_total:.1f} | {L} lanes, {n_checks} checks, "
+          f"{out['simulated_s']:.0f} simulated s, {steady_total / max(n_checks, 1) * 1e3:.2f} "
+          f"ms per check |")
+    for k, v in parts_s.items():
+        print(f"| — {k}, alone | {v * n_checks:.1f} | {v * 1e3:.3f} ms per check |")
+    print(f"| summary, tables, Fig. 6 | {out['io_s']:.1f} | |")
+    print(f"| simulate() total | {wall:.1f} | |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(info=info, **out), fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
