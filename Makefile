@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 # XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
 # (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
 
-.PHONY: install test lint bench bench-sim table1 robustness sweep quick wheelhouse clean
+.PHONY: install test lint bench bench-sim table1 robustness sweep quick figures wheelhouse clean
 
 install: $(STAMP)
 
@@ -37,6 +37,12 @@ robustness: $(STAMP)
 
 quick: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/quick.toml
+
+# Fig. 2-4 into results/figures/ (Fig. 3 and 4 each simulate one run, ~1 min on a CPU).
+figures: $(STAMP)
+	$(BIN)/python experiments/fig2.py
+	$(BIN)/python experiments/fig3.py
+	$(BIN)/python experiments/fig4.py
 
 sweep: $(STAMP)
 	@test -n "$(CONFIG)" || { echo "usage: make sweep CONFIG=configs/NAME.toml" >&2; exit 2; }

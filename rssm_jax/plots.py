@@ -1,4 +1,5 @@
-"""Figures (matplotlib, Agg): Fig. 2 (stop laws) and Fig. 6 (box plots over payload bounds).
+"""Figures (matplotlib, Agg): Fig. 2 (stop laws), Fig. 3 (frames of a run), Fig. 4 (joint 1
+of a run), Fig. 5 and Fig. 6 (box plots).
 
 Functions take data and a path stem and write ``stem.png`` and ``stem.pdf``; they do no
 physics beyond evaluating the library's laws.
@@ -13,8 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-__all__ = ["fig5_boxplots", "fig6_boxplots", "fig2_stop_laws"]
+__all__ = ["fig5_boxplots", "fig6_boxplots", "fig2_stop_laws", "fig3_frames", "fig4_joint1"]
 
 
 def _save(fig, stem: str) -> list[str]:
@@ -140,4 +142,246 @@ def fig2_stop_laws(path, state0, T, t_n: float, stem: str, joint: int = 0) -> li
     ax[0].legend(fontsize=8)
     ax[-1].set_xlabel("time [s]")
     fig.tight_layout()
+    return _save(fig, stem)
+
+
+# Supervisor modes (rssm_jax.supervisor), repeated here so plotting imports no jax.
+_MODE_NAMES = ("MOVING", "STOPPING", "STOPPED", "RESTARTING", "DONE")
+_STOPPING, _STOPPED = 1, 2
+_STOP_SHADES = ((_STOPPING, "0.72"), (_STOPPED, "0.88"))
+
+
+def _stadium(a, b, r, n: int = 24) -> np.ndarray:
+    """Outline (2n, 2) of the 2-D capsule of radius r around the segment a-b (2,): the
+    top view of a 3-D capsule is the capsule of its projected segment, same radius."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    th = np.arctan2(d[1], d[0]) if np.hypot(*d) > 1e-12 else 0.0
+    arc = np.linspace(-np.pi / 2, np.pi / 2, n)
+    head_b = b + r * np.stack([np.cos(th + arc), np.sin(th + arc)], -1)
+    head_a = a + r * np.stack([np.cos(th + np.pi + arc), np.sin(th + np.pi + arc)], -1)
+    return np.concatenate([head_b, head_a])
+
+
+def fig3_frames(
+    times,
+    modes,
+    zone_a,
+    zone_b,
+    zone_radii,
+    r_v,
+    human_a,
+    human_b,
+    human_radius,
+    stem: str,
+    ncols: int = 3,
+) -> list[str]:
+    """Fig. 3: top views (x-y of the robot base frame, m) of frames of one run.
+
+    times (F,) s and modes (F,) int (supervisor modes) of the F frames; zone_a, zone_b
+    (F, K, ≥2) the robot's zone segments (m); zone_radii (F, K) r_SZ,k (m), drawn dashed as
+    the safety-zone outline; r_v () or (K,) the link radius (m), the filled robot capsules;
+    human_a, human_b (F, H, ≥2) and human_radius (F, H) or (H,) the human capsules (m).
+    Panels where the robot is STOPPING or STOPPED get a grey background.
+    """
+    times, modes = np.asarray(times, float), np.asarray(modes, int)
+    za, zb = np.asarray(zone_a, float)[..., :2], np.asarray(zone_b, float)[..., :2]
+    rz = np.asarray(zone_radii, float)
+    ha, hb = np.asarray(human_a, float)[..., :2], np.asarray(human_b, float)[..., :2]
+    F, K = za.shape[:2]
+    H = ha.shape[1]
+    rv = np.broadcast_to(np.asarray(r_v, float), (K,))
+    rh = np.broadcast_to(np.asarray(human_radius, float), (F, H))
+    # One set of limits for every panel: everything drawn, plus a margin.
+    pts = [za - rz[..., None], za + rz[..., None], zb - rz[..., None], zb + rz[..., None]]
+    pts += [ha - rh[..., None], ha + rh[..., None], hb - rh[..., None], hb + rh[..., None]]
+    pts = np.concatenate([p.reshape(-1, 2) for p in pts] + [np.zeros((1, 2))])
+    lo, hi = pts.min(0) - 0.05, pts.max(0) + 0.05
+    nrows = -(-F // ncols)
+    span = hi - lo
+    w = min(3.6, 15.0 / ncols)  # panel width (in): at most 15 in in all
+    fig, axs = plt.subplots(
+        nrows,
+        ncols,
+        figsize=(w * ncols, w * nrows * span[1] / span[0] + 0.6 * nrows),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
+    for f, ax in enumerate(axs.flat):
+        if f >= F:
+            ax.set_visible(False)
+            continue
+        stopped = modes[f] in (_STOPPING, _STOPPED)
+        if stopped:
+            ax.set_facecolor("0.85")
+        for h in range(H):
+            xy = _stadium(ha[f, h], hb[f, h], rh[f, h])
+            lab = "human capsules" if h == 0 else None
+            ax.fill(*xy.T, color="C4", alpha=0.3, lw=0, label=lab)
+            ax.plot(*xy.T, color="C4", lw=0.8)
+        for k in range(K):
+            xy = _stadium(za[f, k], zb[f, k], rz[f, k])
+            lab = f"SZ{k + 1} outline ($r_{{SZ,{k + 1}}}$)"
+            ax.plot(*xy.T, color=f"C{k}", ls="--", lw=1.0, label=lab)
+            xy = _stadium(za[f, k], zb[f, k], rv[k])
+            ax.fill(*xy.T, color=f"C{k}", alpha=0.6, lw=0)
+        for k in range(K):
+            ax.plot(*np.stack([za[f, k], zb[f, k]]).T, "k-", lw=1.2)
+        ax.plot(*np.concatenate([za[f, :1], zb[f]]).T, "k.", ms=4)
+        ax.plot(0.0, 0.0, "k+", ms=10, mew=1.5, label="robot base")
+        name = _MODE_NAMES[modes[f]] if 0 <= modes[f] < len(_MODE_NAMES) else str(modes[f])
+        ax.set_title(f"t = {times[f]:.2f} s, {name}", fontweight="bold" if stopped else None)
+        ax.set_aspect("equal")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.grid(alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel("x [m]")
+    for ax in axs[:, 0]:
+        ax.set_ylabel("y [m]")
+    handles, labels = axs.flat[0].get_legend_handles_labels()
+    handles.append(plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.6))
+    labels.append(f"links, filled ($r_v$ = {', '.join(f'{x:g}' for x in np.unique(rv))} m)")
+    handles.append(plt.Rectangle((0, 0), 1, 1, color="0.85"))
+    labels.append("robot stopping / stopped")
+    fig.tight_layout()
+    # Below the panels (bbox_inches="tight" keeps it in the file).
+    fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=4,
+        fontsize=9,
+        frameon=False,
+    )
+    return _save(fig, stem)
+
+
+def _spans(t, mask):
+    """(start, end) times of the runs of True in ``mask`` over the samples ``t``."""
+    t, mask = np.asarray(t, float), np.asarray(mask, bool)
+    if not mask.any():
+        return []
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(t[a], t[b] + dt) for a, b in zip(starts, ends, strict=True)]
+
+
+def fig4_joint1(
+    t,
+    mode,
+    q_ref,
+    qd_ref,
+    t_plant,
+    q,
+    qd,
+    tau_nominal,
+    tau_lo,
+    tau_hi,
+    stem: str,
+    tau_max: float | None = None,
+    targets=(),
+    joint: int = 0,
+    zooms: int = 3,
+    zoom_window=(-0.03, 0.12),
+) -> list[str]:
+    """Fig. 4: position, velocity and torque of one joint of one run against time (s).
+
+    t (N,) s, mode (N,) int: the supervisor checks and their modes; q_ref, qd_ref (N,) the
+    reference position (rad) and velocity (rad/s) at the checks; t_plant (M,) s with the
+    executed q (rad), q̇ (rad/s) and the torques (N m): tau_nominal of the nominal model
+    and the interval [tau_lo, tau_hi] over the uncertain parameters, all (M,). tau_max:
+    the joint's torque limit (drawn at ±tau_max); targets: times (s) the reference passes
+    the task's waypoints (vertical lines). STOPPING and STOPPED spans are shaded. Below the
+    three panels, the torque of the first ``zooms`` stops is shown over ``zoom_window``
+    (s, from the stop's first check), where the stop's short, steep deceleration makes the
+    band visible.
+    """
+    t, mode = np.asarray(t, float), np.asarray(mode, int)
+    tp = np.asarray(t_plant, float)
+    tau_nominal, tau_lo, tau_hi = (np.asarray(x, float) for x in (tau_nominal, tau_lo, tau_hi))
+    stops = [a for a, _ in _spans(t, mode == _STOPPING)][:zooms]
+    nz = len(stops)
+    # Three stacked panels sharing the time axis, a spacer row, then one zoom per stop.
+    fig = plt.figure(figsize=(9, 10 if nz else 7.5))
+    ratios = [1, 1, 1.2, 0.45, 1.1] if nz else [1, 1, 1.2]
+    gs = fig.add_gridspec(len(ratios), max(nz, 1), height_ratios=ratios, hspace=0.12)
+    ax = [fig.add_subplot(gs[0, :])]
+    ax += [fig.add_subplot(gs[k, :], sharex=ax[0]) for k in (1, 2)]
+    zax = [fig.add_subplot(gs[4, k]) for k in range(nz)]
+    shade = [plt.Rectangle((0, 0), 1, 1, color=color) for _, color in _STOP_SHADES]
+    for x in ax + zax:
+        for m, color in _STOP_SHADES:
+            for a, b in _spans(t, mode == m):
+                x.axvspan(a, b, color=color, lw=0, zorder=0)
+        for k, tt in enumerate(targets):
+            x.axvline(tt, color="k", lw=0.8, label="target points" if k == 0 else None)
+    j = joint + 1
+    ax[0].plot(t, q_ref, "C0-", lw=2.0, label="reference")
+    ax[0].plot(tp, q, "C1--", lw=1.2, label="executed")
+    ax[0].set_ylabel(f"$q_{j}$ [rad]")
+    ax[1].plot(t, qd_ref, "C0-", lw=2.0, label="reference")
+    ax[1].plot(tp, qd, "C1--", lw=1.2, label="executed")
+    ax[1].set_ylabel(f"$\\dot q_{j}$ [rad/s]")
+
+    def torque(x, sel=slice(None)):
+        x.fill_between(
+            tp[sel],
+            tau_lo[sel],
+            tau_hi[sel],
+            color="C0",
+            alpha=0.5,
+            lw=0,
+            label="IA-RNEA bounds",
+            zorder=1,
+        )
+        x.plot(tp[sel], tau_nominal[sel], "k-", lw=1.0, label="nominal", zorder=2)
+        if tau_max is not None:
+            for s in (1, -1):
+                lab = "$\\pm\\tau_{max}$" if s > 0 else None
+                x.axhline(s * tau_max, color="C3", ls=":", lw=1.2, label=lab)
+
+    torque(ax[2])
+    ax[2].set_ylabel(f"$\\tau_{j}$ [N m]")
+    ax[2].set_xlabel("time [s]")
+    for x in ax[:2]:
+        plt.setp(x.get_xticklabels(), visible=False)
+    handles, labels = ax[0].get_legend_handles_labels()
+    ax[0].legend(
+        handles + shade,
+        labels + ["stopping", "stopped"],
+        fontsize=8,
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.0),
+        ncol=5,
+        frameon=False,
+    )
+    handles, labels = ax[2].get_legend_handles_labels()
+    keep = [i for i, lab in enumerate(labels) if lab != "target points"]
+    ax[2].legend(
+        [handles[i] for i in keep],
+        [labels[i] for i in keep],
+        fontsize=8,
+        loc="lower left",
+        framealpha=0.9,
+    )
+    ax[0].set_xlim(t[0], max(t[-1], tp[-1]))
+    for x in ax:
+        x.grid(alpha=0.3)
+    for k, (x, t0) in enumerate(zip(zax, stops, strict=True)):
+        lo, hi = t0 + zoom_window[0], t0 + zoom_window[1]
+        sel = (tp >= lo) & (tp <= hi)
+        torque(x, sel)
+        x.set_xlim(lo, hi)
+        x.set_title(f"stop at t = {t0:.2f} s", fontsize=9)
+        x.set_xlabel("time [s]")
+        x.grid(alpha=0.3)
+        if k == 0:
+            x.set_ylabel(f"$\\tau_{j}$ [N m] (zoom)")
+        x.tick_params(labelsize=8)
+        x.xaxis.set_major_locator(MaxNLocator(4))
+    fig.align_ylabels(ax + zax[:1])
     return _save(fig, stem)
