@@ -85,18 +85,39 @@ def _git_commit() -> str:
         return "unknown"
 
 
+# Under the widest Table 1 box (1.5 kg) about 1 run in 10 finds no valid task among one
+# draw's candidates.
+_TASK_REDRAWS = 8
+
+
 def _tasks(cfg: StudyConfig, robot, runs: int):
     """Paths (runs,) drawn under the widest box, identical for every payload bound."""
     widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
     keys = jax.vmap(lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r))(
         jnp.arange(runs)
     )
-    draw = jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))(keys)
+    draw_fn = jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))
+    draw = draw_fn(keys)
+    # A run whose candidates all fail draws again from keys of its own (fold_in(k, 100 + a)),
+    # so every other run keeps its task and the result stays a function of the seed.
+    for attempt in range(_TASK_REDRAWS):
+        bad = ~np.asarray(draw.valid)
+        if not bad.any():
+            break
+        again = draw_fn(jax.vmap(lambda k, a=attempt: jax.random.fold_in(k, 100 + a))(keys))
+        draw = jax.tree.map(
+            lambda new, old, bad=bad: jnp.where(
+                jnp.asarray(bad).reshape((-1,) + (1,) * (old.ndim - 1)), new, old
+            ),
+            again,
+            draw,
+        )
     bad = np.flatnonzero(~np.asarray(draw.valid))
     if bad.size:
         raise ConfigError(
-            f"task: no valid task for runs {bad[:10].tolist()} (velocity/torque limits under "
-            "the widest box); lower study.payload_bounds or the uncertainty"
+            f"task: no valid task for runs {bad[:10].tolist()} after {_TASK_REDRAWS} redraws "
+            "(velocity/torque limits under the widest box); lower study.payload_bounds or "
+            "the uncertainty"
         )
     return draw.path, keys
 
