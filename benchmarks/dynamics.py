@@ -14,7 +14,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 
@@ -30,6 +29,7 @@ import numpy as np  # noqa: E402
 
 from rssm_jax.dynamics import METHODS, friction, ia_rnea, rnea  # noqa: E402
 from rssm_jax.robot import Uncertainty, from_mjcf, panda, param_box, sample_params, to_mjcf  # noqa: E402
+from rssm_jax.study import git_commit  # noqa: E402
 
 SKEW = os.path.join(os.path.dirname(__file__), "..", "tests", "test_robot.py")
 
@@ -51,15 +51,6 @@ def _time(f, *args, reps=5):
         jax.block_until_ready(f(*args))
         ts.append(time.perf_counter() - t)
     return float(np.median(ts))
-
-
-def _git_commit():
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _skew_xml():
@@ -189,7 +180,7 @@ def main(argv=None):
         cpu=platform.processor() or platform.machine(),
         cores=os.cpu_count(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-        git_commit=_git_commit(),
+        git_commit=git_commit(),
     )
     t0 = time.perf_counter()
     res = dict(info=info)

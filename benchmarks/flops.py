@@ -73,7 +73,8 @@ def count(jaxpr) -> int:
 def _trip(e) -> int:
     # fori_loop(0, n) with static bounds: the carry's (i, upper) literals give n.
     consts = [v.val for v in e.invars if isinstance(v, jcore.Literal)]
-    ints = [int(c) for c in consts if jnp.ndim(c) == 0 and jnp.issubdtype(jnp.asarray(c).dtype, jnp.integer)]
+    is_int = lambda c: jnp.ndim(c) == 0 and jnp.issubdtype(jnp.asarray(c).dtype, jnp.integer)
+    ints = [int(c) for c in consts if is_int(c)]
     return max(ints) if ints else 1
 
 

@@ -15,6 +15,8 @@ if [ -d .whl ]; then
   export PYTHONPATH=/tmp/site:$PWD
 fi
 export PYTHONUNBUFFERED=1
+# The device copy keeps the .git of an older snapshot: the caller passes the commit.
+export RSSM_GIT_COMMIT=${RSSM_GIT_COMMIT:-}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/gpu.txt" 2>&1
 for stage in "$@"; do
   t0=$(date +%s)

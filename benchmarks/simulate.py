@@ -14,7 +14,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import time
 
 # isort: off
@@ -30,17 +29,8 @@ import numpy as np  # noqa: E402
 from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
 from rssm_jax.stoptime import StopTimeConfig  # noqa: E402
+from rssm_jax.study import git_commit  # noqa: E402
 from rssm_jax.trajectory import random_task  # noqa: E402
-
-
-def _git():
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-        )
-        return out.stdout.strip() or "unknown"
-    except OSError:
-        return "unknown"
 
 
 def build_inputs(runs: int, payload: float, seed: int):
@@ -87,7 +77,7 @@ def main(argv=None):
         jax=jax.__version__,
         python=platform.python_version(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-        git_commit=_git(),
+        git_commit=git_commit(),
         runs=args.runs,
         payload_kg=args.payload,
         stop_time=f"grid {args.grid}, samples {args.samples}",

@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import tempfile
 import time
 
@@ -150,8 +149,7 @@ def main(argv=None):
     out["io_s"] = time.perf_counter() - t2
 
     dev = jax.devices()[0]
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
+    commit = st.git_commit()
     info = dict(device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
                 jax=jax.__version__, python=platform.python_version(),
                 XLA_FLAGS=os.environ.get("XLA_FLAGS", ""), git_commit=commit,

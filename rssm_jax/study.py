@@ -75,12 +75,17 @@ def _atomic_write(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _git_commit() -> str:
+def git_commit() -> str:
+    """The checkout's commit (short hash), with ``+dirty`` when tracked files differ from
+    it. ``RSSM_GIT_COMMIT`` overrides it, for a copy of a working tree whose .git is not
+    the one it was copied from (a device machine's snapshot)."""
+    if os.environ.get("RSSM_GIT_COMMIT"):
+        return os.environ["RSSM_GIT_COMMIT"]
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
-        )
-        return out.stdout.strip() or "unknown"
+        run = lambda *a: subprocess.run(["git", *a], capture_output=True, text=True, timeout=10)
+        head = run("rev-parse", "--short", "HEAD").stdout.strip()
+        dirty = run("status", "--porcelain", "--untracked-files=no").stdout.strip()
+        return (head + ("+dirty" if dirty else "")) or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -253,7 +258,7 @@ def run_study(
         mujoco=mujoco.__version__,
         python=platform.python_version(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-        git_commit=_git_commit(),
+        git_commit=git_commit(),
         wall_s=round(time.perf_counter() - t0, 1),
     )
     _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
@@ -402,7 +407,7 @@ def run_robustness(
         device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
         jax=jax.__version__,
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-        git_commit=_git_commit(),
+        git_commit=git_commit(),
         wall_s=round(time.perf_counter() - t0, 1),
     )
     _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
