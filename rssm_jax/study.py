@@ -406,6 +406,8 @@ def run_robustness(
         robots=robots,
         device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
         jax=jax.__version__,
+        mujoco=__import__("mujoco").__version__,
+        python=platform.python_version(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
         git_commit=git_commit(),
         wall_s=round(time.perf_counter() - t0, 1),
