@@ -28,7 +28,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from rssm_jax import plant as plant_mod
 from rssm_jax import safety, supervisor
-from rssm_jax.human import HumanConfig, human_capsules
+from rssm_jax.human import HumanConfig, human_capsules, speed_bound
 from rssm_jax.robot import RobotModel
 from rssm_jax.stoptime import StopTimeConfig
 from rssm_jax.trajectory import Path, joint_state
@@ -65,6 +65,12 @@ class SimConfig:
             raise ValueError(f"chunk_s = {self.chunk_s!r}: need > 0 s")
         if not (isinstance(self.supervisor_period, int) and self.supervisor_period >= 1):
             raise ValueError(f"supervisor_period = {self.supervisor_period!r}: need an int >= 1")
+        v_h, top = self.safety.v_h, speed_bound(self.human)
+        if isinstance(v_h, int | float) and v_h < top:
+            raise ValueError(
+                f"safety.v_h = {v_h!r} m/s: need >= the simulated human's top speed {top} m/s "
+                "(human.speed), or the zones' S_h = v_h (t_r + T) would not cover it"
+            )
 
     @property
     def check_dt(self) -> float:

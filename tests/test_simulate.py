@@ -14,6 +14,7 @@ from rssm_jax import simulate as sim
 from rssm_jax.geometry import tool_point
 from rssm_jax.human import HumanConfig
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params
+from rssm_jax.safety import SafetyConfig
 from rssm_jax.stoptime import StopTimeConfig
 from rssm_jax.supervisor import SupervisorConfig
 from rssm_jax.trajectory import TaskConfig, random_task
@@ -138,3 +139,8 @@ def test_sharded_and_unsharded_batches_agree():
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "identical" in out.stdout
+
+
+def test_v_h_below_the_human_speed_is_an_error():
+    with pytest.raises(ValueError, match="safety.v_h"):
+        sim.SimConfig(safety=SafetyConfig(v_h=1.0), human=HumanConfig(speed=1.6))
