@@ -6,6 +6,7 @@
 #   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
 #   bash benchmarks/gpu.sh table1                      # make table1 on the GPU
 #   bash benchmarks/gpu.sh robustness
+# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_TABLE1, T_ROBUSTNESS (or T_STUDY).
 set -uo pipefail
 OUT=${OUT:-gpu_out}
 mkdir -p "$OUT"
@@ -29,7 +30,8 @@ for stage in "$@"; do
                 --cont-states 0 --sizes 1,1000,10000,100000 > "$OUT/stoptime.log" 2>&1 ;;
     table1|robustness)
       cmd=run; [ "$stage" = robustness ] && cmd=robustness
-      timeout "${T_STUDY:-560}" python3 -m rssm_jax $cmd "configs/$stage.toml" \
+      limit=T_${stage^^}; limit=${!limit:-${T_STUDY:-560}}
+      timeout "$limit" python3 -m rssm_jax $cmd "configs/$stage.toml" \
         --out "results/$stage" > "$OUT/$stage.log" 2>&1
       tar czf "$OUT/$stage.tar.gz" -C results "$stage" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;
