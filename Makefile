@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 # XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
 # (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
 
-.PHONY: install test lint bench bench-sim table1 robustness sweep quick figures wheelhouse clean
+.PHONY: install test lint bench bench-sim bench-study table1 robustness sweep quick figures wheelhouse clean
 
 install: $(STAMP)
 
@@ -27,6 +27,9 @@ bench: $(STAMP)
 
 bench-sim: $(STAMP)
 	$(BIN)/python benchmarks/simulate.py --runs 20
+
+bench-study: $(STAMP)
+	$(BIN)/python benchmarks/study.py $(or $(CONFIG),configs/quick.toml)
 
 # The paper's Table 1: 100 runs x 7 payload bounds (hours on a 2-core CPU; see README).
 table1: $(STAMP)
