@@ -6,7 +6,8 @@
 #   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
 #   bash benchmarks/gpu.sh table1                      # make table1 on the GPU
 #   bash benchmarks/gpu.sh robustness
-# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_TABLE1, T_ROBUSTNESS (or T_STUDY).
+# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
+# STUDY_ARGS: extra CLI arguments of the studies (e.g. --chunk-runs 50).
 set -uo pipefail
 OUT=${OUT:-gpu_out}
 mkdir -p "$OUT"
@@ -32,7 +33,7 @@ for stage in "$@"; do
       cmd=run; [ "$stage" = robustness ] && cmd=robustness
       limit=T_${stage^^}; limit=${!limit:-${T_STUDY:-560}}
       timeout "$limit" python3 -m rssm_jax $cmd "configs/$stage.toml" \
-        --out "results/$stage" > "$OUT/$stage.log" 2>&1
+        --out "results/$stage" ${STUDY_ARGS:-} > "$OUT/$stage.log" 2>&1
       tar czf "$OUT/$stage.tar.gz" -C results "$stage" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;
   esac
