@@ -56,6 +56,23 @@ def fig5_boxplots(runs, stem: str) -> list[str]:
     ax.axhline(1.0, color="k", lw=1, ls="--")
     ax.set_xticks(range(1, len(cols) + 1), [f"joint {j + 1}" for j in range(len(cols))])
     ax.set(ylabel="max |τ| / τ_max under sampled robots")
+    # A few runs far off the scale would flatten every box: clip the axis, name them.
+    top = 2.0
+    vals = runs[cols].to_numpy()
+    if np.nanmax(vals) > top:
+        ax.set_ylim(0.0, top)
+        for j, c in enumerate(cols):
+            hi = runs[c][runs[c] > top]
+            if len(hi):
+                ax.annotate(
+                    f"{len(hi)} above\n(max {hi.max():.1f})",
+                    (j + 1, top),
+                    xytext=(0, -4),
+                    textcoords="offset points",
+                    ha="center",
+                    va="top",
+                    fontsize=7,
+                )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
