@@ -25,7 +25,6 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rssm_jax import simulate as sim  # noqa: E402
@@ -45,9 +44,7 @@ def main(argv=None):
         cfg = cfg.replace("study", runs=args.runs)
     robot = panda()
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
-    paths, keys = st._tasks(cfg, robot, R)
-    parts = [st._inputs(cfg, robot, paths, keys, b, slice(0, R)) for b in bounds]
-    inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    inputs = st.study_inputs(cfg, robot)
     devices = jax.devices()
     counts = sorted({k for k in (1, 2, 4, 8, 16) if k <= len(devices)} | {len(devices)})
     rows, ref = [], None

@@ -23,25 +23,11 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rssm_jax import simulate as sim  # noqa: E402
-from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
 from rssm_jax.stoptime import StopTimeConfig  # noqa: E402
 from rssm_jax.study import git_commit  # noqa: E402
-from rssm_jax.trajectory import random_task  # noqa: E402
-
-
-def build_inputs(runs: int, payload: float, seed: int):
-    robot = panda()
-    box = param_box(robot, Uncertainty(payload_mass=(0.0, payload)))
-    k_task, k_true = jax.random.split(jax.random.PRNGKey(seed))
-    paths = jax.vmap(lambda k: random_task(k, robot, box))(jax.random.split(k_task, runs))
-    trues = jax.vmap(lambda k: sample_params(k, box))(jax.random.split(k_true, runs))
-    phases = jnp.linspace(0.0, 10.0, runs, endpoint=False)
-    boxes = jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), box)
-    return robot, sim.RunInputs(paths, trues, phases, boxes)
 
 
 def main(argv=None):
@@ -56,7 +42,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    robot, inputs = build_inputs(args.runs, args.payload, args.seed)
+    robot, inputs = sim.example_inputs(args.runs, args.payload, args.seed)
     jax.block_until_ready(inputs)
     t_tasks = time.perf_counter() - t0
     cfg = sim.SimConfig(

@@ -64,11 +64,8 @@ def main(argv=None):
     out = {}
 
     t0 = time.perf_counter()
-    paths, keys = st._tasks(cfg, robot, R)
-    jax.block_until_ready(paths)
+    inputs = jax.block_until_ready(st.study_inputs(cfg, robot))
     out["tasks_s"] = time.perf_counter() - t0
-    parts = [st._inputs(cfg, robot, paths, keys, b, slice(0, R)) for b in bounds]
-    inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
     L = R * len(bounds)
 
     chunks = []
@@ -158,7 +155,7 @@ def main(argv=None):
     for k, v in info.items():
         print(f"- {k}: `{v}`")
     print("\n| stage | s | note |\n| --- | --- | --- |")
-    print(f"| task draw | {out['tasks_s']:.1f} | {R} tasks |")
+    print(f"| task draw | {out['tasks_s']:.1f} | {R} tasks and their inputs |")
     print(f"| compile (first chunk − steady chunk) | {out['compile_s']:.1f} | |")
     print(f"| simulation, steady | {steady_total:.1f} | {L} lanes, {n_checks} checks, "
           f"{out['simulated_s']:.0f} simulated s, {steady_total / max(n_checks, 1) * 1e3:.2f} "

@@ -18,32 +18,23 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax import supervisor  # noqa: E402
 from rssm_jax.human import human_capsules  # noqa: E402
 from rssm_jax.plots import fig3_frames  # noqa: E402
-from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
 from rssm_jax.safety import zone_segments  # noqa: E402
-from rssm_jax.trajectory import random_task  # noqa: E402
 
 BATCH = 20  # the benchmark's batch: run i of it is the same task, robot and phase here
 
 
 def simulate_one(run: int, seed: int = 0, payload: float = 1.0, horizon: float = 13.0):
-    """One run of the benchmark batch (benchmarks/simulate.py ``build_inputs``), recorded
+    """One run of the benchmark batch (``rssm_jax.simulate.example_inputs``), recorded
     at every check and plant step. Returns (robot, inputs of the run, SimConfig, record
     of the run (numpy, no run axis), metrics of the run)."""
-    robot = panda()
-    box = param_box(robot, Uncertainty(payload_mass=(0.0, payload)))
-    k_task, k_true = jax.random.split(jax.random.PRNGKey(seed))
-    paths = jax.vmap(lambda k: random_task(k, robot, box))(jax.random.split(k_task, BATCH))
-    trues = jax.vmap(lambda k: sample_params(k, box))(jax.random.split(k_true, BATCH))
-    phases = jnp.linspace(0.0, 10.0, BATCH, endpoint=False)
-    boxes = jax.tree.map(lambda x: jnp.broadcast_to(x, (BATCH, *x.shape)), box)
-    inputs = jax.tree.map(lambda x: x[run : run + 1], sim.RunInputs(paths, trues, phases, boxes))
+    robot, batch = sim.example_inputs(BATCH, payload, seed)
+    inputs = jax.tree.map(lambda x: x[run : run + 1], batch)
     cfg = sim.SimConfig(horizon_s=horizon, record_every=1, record_plant=True)
     metrics, rec = sim.simulate(inputs, robot, cfg)
     rec = {k: v[0] for k, v in rec.items()}

@@ -29,11 +29,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from rssm_jax import plant as plant_mod
 from rssm_jax import safety, supervisor
 from rssm_jax.human import HumanConfig, human_capsules, speed_bound
-from rssm_jax.robot import RobotModel
+from rssm_jax.robot import RobotModel, Uncertainty, panda, param_box, sample_params
 from rssm_jax.stoptime import StopTimeConfig
-from rssm_jax.trajectory import Path, joint_state
+from rssm_jax.trajectory import Path, joint_state, random_task
 
-__all__ = ["SimConfig", "RunInputs", "RunMetrics", "simulate"]
+__all__ = ["SimConfig", "RunInputs", "RunMetrics", "simulate", "example_inputs"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -304,3 +304,19 @@ def simulate(
     if records:
         record = {k: np.concatenate([r[k] for r in records], axis=1) for k in records[0]}
     return metrics, record
+
+
+def example_inputs(runs: int, payload_kg: float = 1.0, seed: int = 0):
+    """The benchmark batch (``benchmarks/simulate.py``, Fig. 3-4): ``runs`` random Panda
+    tasks, true robots drawn in the Sect. 4.1 box with payload in [0, payload_kg] kg,
+    human phases spread evenly over a 10 s cycle, IA-RNEA planning on that box. Returns
+    (the nominal Panda, RunInputs (runs,)). Deterministic in (runs, payload_kg, seed); the
+    keys are split ``runs`` ways, so run i of a 20-run batch is not run i of a 10-run one."""
+    robot = panda()
+    box = param_box(robot, Uncertainty(payload_mass=(0.0, payload_kg)))
+    k_task, k_true = jax.random.split(jax.random.PRNGKey(seed))
+    paths = jax.vmap(lambda k: random_task(k, robot, box))(jax.random.split(k_task, runs))
+    trues = jax.vmap(lambda k: sample_params(k, box))(jax.random.split(k_true, runs))
+    phases = jnp.linspace(0.0, 10.0, runs, endpoint=False)
+    boxes = jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), box)
+    return robot, RunInputs(paths, trues, phases, boxes)

@@ -37,6 +37,8 @@ from rssm_jax.trajectory import sample_task
 
 __all__ = [
     "PAPER_TABLE1",
+    "git_commit",
+    "study_inputs",
     "run_study",
     "run_robustness",
     "summarise",
@@ -142,6 +144,22 @@ def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
     return sim.RunInputs(path, trues, phases, model)
 
 
+def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
+    """One simulated batch: the runs under every payload bound (bound-major)."""
+    bounds = cfg["study"]["payload_bounds"]
+    parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
+    return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+
+
+def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
+    """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
+    bound-major), as :func:`run_study` simulates them; for benchmarks."""
+    robot = panda() if robot is None else robot
+    R = cfg["study"]["runs"]
+    paths, keys = _tasks(cfg, robot, R)
+    return _batch(cfg, robot, paths, keys, slice(0, R))
+
+
 def _bar(progress, total):
     """A tqdm bar over simulated seconds (its ETA an upper bound: a chunk ends once all
     its runs are done), where a progress callback is given and stderr is a terminal."""
@@ -205,9 +223,7 @@ def run_study(
         todo.append((path, runs))
     bar = _bar(progress, len(todo) * simcfg.horizon_s)
     for path, runs in todo:
-        # One batch: the chunk's runs under every bound (bound-major).
-        parts = [_inputs(cfg, robot, paths, keys, b, slice(runs.start, runs.stop)) for b in bounds]
-        inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+        inputs = _batch(cfg, robot, paths, keys, slice(runs.start, runs.stop))
         tc = time.perf_counter()
         seen = [0.0]
 
