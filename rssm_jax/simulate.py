@@ -41,8 +41,9 @@ class SimConfig:
     """horizon_s: simulated-time cap (s), at least the task's t_n; chunk_s: simulated
     seconds per jitted chunk; supervisor_period: plant steps per check (5 at 1 kHz is
     the paper's 200 Hz); record_every: checks between recorded samples (0: no record);
-    record_plant: also keep the executed (q, q̇, q̈) of every plant step (1 kHz), for
-    re-evaluating the torques under other robots (the robustness study, Fig. 5)."""
+    record_plant: also keep the executed (q, q̇, q̈) of every plant step (1 kHz) and the
+    reference (q, q̇, q̈) it tracked, for re-evaluating the torques under other robots
+    (the robustness study, Fig. 5)."""
 
     horizon_s: float = 60.0
     chunk_s: float = 1.0
@@ -171,10 +172,13 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
             )
             q0, qd0 = data.qpos, data.qvel
             data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
-            # The executed state of this step and the acceleration MJX integrated it with.
-            return (data, acc), (tau, q0, qd0, data.qacc)
+            # The executed state of this step and the acceleration MJX integrated it with,
+            # and the reference the controller tracked.
+            return (data, acc), (tau, q0, qd0, data.qacc, q_ref, qd_ref, qdd_ref)
 
-        (data, acc), (taus, qs, qds, qdds) = jax.lax.scan(plant_step, (data, acc), jnp.arange(P))
+        (data, acc), (taus, qs, qds, qdds, qr, qdr, qddr) = jax.lax.scan(
+            plant_step, (data, acc), jnp.arange(P)
+        )
         tm = supervisor.reference_timing(sup, t, scfg)
         rec = dict(
             t=t,
@@ -186,7 +190,9 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
             radii=sup.radii,
         )
         if cfg.record_plant:
-            rec.update(plant_q=qs, plant_qd=qds, plant_qdd=qdds)
+            rec.update(
+                plant_q=qs, plant_qd=qds, plant_qdd=qdds, ref_q=qr, ref_qd=qdr, ref_qdd=qddr
+            )
         return (data, sup, acc), rec
 
     return jax.lax.scan(period, carry, ks)
@@ -236,7 +242,8 @@ def simulate(
     the run axis over (default ``jax.devices()``). progress(t_sim, n_done, n_runs) is
     called after every chunk. The record (``cfg.record_every`` > 0) is a dict of numpy
     arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with ``cfg.record_plant``
-    also plant_q, plant_qd, plant_qdd (R, steps, n) at every plant step.
+    also plant_q, plant_qd, plant_qdd (executed) and ref_q, ref_qd, ref_qdd (the
+    reference) (R, steps, n) at every plant step.
     """
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
@@ -288,7 +295,7 @@ def simulate(
             keep = {}
             for key, x in rec.items():
                 x = np.asarray(x)[:R]
-                if key.startswith("plant_"):  # (R, checks, P, n) -> (R, steps, n)
+                if key.startswith(("plant_", "ref_")):  # (R, checks, P, n) -> (R, steps, n)
                     keep[key] = x.reshape(R, -1, x.shape[-1])
                 elif cfg.record_every:
                     keep[key] = x[:, :: cfg.record_every]

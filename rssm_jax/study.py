@@ -356,8 +356,10 @@ def run_robustness(
     executed 1 kHz trajectory re-evaluated under ``robots`` robots sampled in the box.
 
     Writes ``summary.csv`` (one row per case: violation_rate = share of runs whose max
-    |τ_i| / τ_max,i over the sampled robots exceeds 1, max ratio per joint, MJX
-    saturations and path deviation), ``runs.csv``, ``fig5.png/pdf`` and provenance.
+    |τ_i| / τ_max,i over the sampled robots exceeds 1 along the executed MJX states,
+    whose q̈ includes the tracking loop's feedback; violation_rate_reference the same
+    along the reference the controller tracked, the paper's view; max ratio per joint,
+    MJX saturations and path deviation), ``runs.csv``, ``fig5.png/pdf`` and provenance.
     """
     import dataclasses
 
@@ -385,15 +387,21 @@ def run_robustness(
         m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
         say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
         for r in range(R):
-            ratio = ratios_fn(
-                sampled,
-                rec["plant_q"][r],
-                rec["plant_qd"][r],
-                rec["plant_qdd"][r],
-                robot.tau_max,
+            # (n,) worst over the sampled robots, along the executed and the reference states.
+            worst, ref = (
+                np.asarray(jnp.max(ratios_fn(sampled, *states, robot.tau_max), axis=0))
+                for states in (
+                    (rec["plant_q"][r], rec["plant_qd"][r], rec["plant_qdd"][r]),
+                    (rec["ref_q"][r], rec["ref_qd"][r], rec["ref_qdd"][r]),
+                )
             )
-            worst = np.asarray(jnp.max(ratio, axis=0))  # (n,) over the sampled robots
-            row = dict(case=case, run=r, violated=bool(worst.max() > 1.0))
+            row = dict(
+                case=case,
+                run=r,
+                violated=bool(worst.max() > 1.0),
+                violated_reference=bool(ref.max() > 1.0),
+                reference_max_ratio=float(ref.max()),
+            )
             row.update({f"max_ratio_{j + 1}": float(worst[j]) for j in range(robot.n)})
             row.update(
                 saturations=int(m.saturations[r]),
@@ -408,6 +416,7 @@ def run_robustness(
     g = df.groupby("case", sort=False)
     summary = g[ratio_cols].max()
     summary.insert(0, "violation_rate", g["violated"].mean())
+    summary.insert(1, "violation_rate_reference", g["violated_reference"].mean())
     summary["saturations"] = g["saturations"].sum()
     summary["max_error_rad"] = g["max_error_rad"].max()
     summary["runs"] = g.size()

@@ -17,7 +17,7 @@ from rssm_jax.robot import Uncertainty, panda, param_box, sample_params
 from rssm_jax.safety import SafetyConfig
 from rssm_jax.stoptime import StopTimeConfig
 from rssm_jax.supervisor import SupervisorConfig
-from rssm_jax.trajectory import TaskConfig, random_task
+from rssm_jax.trajectory import TaskConfig, path_eval, random_task
 
 # Short tasks (one 2 s segment) and a coarse solver keep each rollout cheap on 2 cores.
 TASK = TaskConfig(n_waypoints=1, segment_time=2.0)
@@ -65,6 +65,7 @@ def test_far_human_no_stops_and_tracks():
             human=FAR,
             supervisor=SupervisorConfig(t_n=T_N),
             record_every=4,
+            record_plant=True,
         ),
     )
     assert np.all(m.done) and np.all(m.r_stops == 0)
@@ -77,6 +78,17 @@ def test_far_human_no_stops_and_tracks():
     # The record reaches the last waypoint.
     assert rec["gamma"][:, -1].min() == 1.0
     np.testing.assert_allclose(rec["q"][:, -1], inputs.path.waypoints[:, -1], atol=1e-3)
+    # The 1 kHz record: the reference at each recorded check is the path at its γ, and the
+    # state a period ends in (rec q) is the one the next period's first step starts from.
+    P = 5
+    steps = np.arange(rec["gamma"].shape[1]) * 4 * P
+    for r in range(2):
+        path = jax.tree.map(lambda x, r=r: x[r], inputs.path)
+        q_path = jax.vmap(lambda g, p=path: path_eval(p, g)[0])(jnp.asarray(rec["gamma"][r]))
+        np.testing.assert_allclose(rec["ref_q"][r, steps], q_path, atol=1e-12)
+    n = rec["q"].shape[1] - 1  # the last period's successor is not recorded
+    np.testing.assert_array_equal(rec["plant_q"][:, P :: 4 * P][:, :n], rec["q"][:, :n])
+    assert rec["ref_qdd"].shape == rec["plant_qdd"].shape == (2, steps[-1] + 4 * P, 7)
 
 
 def test_parked_human_stops_robot_and_keeps_clearance():
