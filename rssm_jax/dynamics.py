@@ -208,7 +208,6 @@ def _backward(robot: RobotModel, cs, f_own, n_own):
     """Inward recursion (reverse ``lax.scan``): joint torques n_i · z from the links' own
     wrenches f_own, n_own (n, 3) about their origins in their own frames."""
     c, s = cs
-    n = robot.n
     promote = _any_interval(f_own, n_own, c)
     # The child transform of link i is joint i+1's; the last link has none (zero wrench).
     rot_next = jnp.concatenate([robot.rot[1:], jnp.eye(3)[None]], 0)
@@ -230,7 +229,6 @@ def _backward(robot: RobotModel, cs, f_own, n_own):
     _, taus = jax.lax.scan(
         step, (zero, zero), (f_own, n_own, rot_next, pos_next, c_next, s_next), reverse=True
     )
-    del n
     return taus
 
 
