@@ -1,6 +1,9 @@
 """``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N]
 [--device cpu|gpu]``.
 
+Compiled chunks are kept in XLA's persistent cache (``RSSM_JAX_CACHE``, default
+``~/.cache/rssm_jax/xla``; empty: off), so rerunning or resuming a config compiles less.
+
 ``run`` runs (or resumes) a study: Table 1 metrics per payload bound. ``robustness`` runs
 the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5).
 """
@@ -8,6 +11,7 @@ the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -53,6 +57,13 @@ def main(argv=None) -> int:
     # isort: on
 
     jax.config.update("jax_enable_x64", True)
+    # XLA's persistent cache: a rerun of a config skips the chunk's compile (on the 2-core
+    # CPU the quick study's first chunk went from 28.7 s to 10.9 s; the rest is tracing).
+    # RSSM_JAX_CACHE="" turns it off.
+    cache = os.environ.get("RSSM_JAX_CACHE", os.path.expanduser("~/.cache/rssm_jax/xla"))
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     devices = None
     if args.device is not None:
         try:
