@@ -3,10 +3,12 @@
 python experiments/fig4.py [--out results/figures/fig4] [--run 1] [--seed 0]
 
 The run of experiments/fig3.py (run ``--run`` of the 20-run benchmark batch). The torques
-are re-evaluated along the executed plant states (q, q̇, q̈ of every 1 kHz step): the
-nominal model's RNEA and the IA-RNEA interval over the planning ParamBox (Sect. 4.1
-bounds, payload in [0, 1] kg). The reference velocity is the central difference of the
-reference positions at the 200 Hz checks.
+are evaluated along the reference the supervisor planned (q, q̇, q̈ at every 1 kHz step):
+the nominal model's RNEA and the IA-RNEA interval over the planning ParamBox (Sect. 4.1
+bounds, payload in [0, 1] kg), which the stops are sized to keep inside ±τ_max. Along
+the executed states the band is wider by the tracking loop's feedback (joint 1 of run 1
+reached ±88.6 N m there). Position and velocity: reference at the checks, executed at
+every plant step.
 """
 
 import argparse
@@ -24,7 +26,6 @@ from fig3 import simulate_one  # noqa: E402
 
 from rssm_jax.dynamics import ia_rnea, rnea  # noqa: E402
 from rssm_jax.plots import fig4_joint1  # noqa: E402
-from rssm_jax.trajectory import path_eval  # noqa: E402
 
 
 def main():
@@ -43,11 +44,14 @@ def main():
         f"T-TIME {m['t_time_s']:.2f} s, wall {time.perf_counter() - t0:.1f} s"
     )
     t, gamma = rec["t"], rec["gamma"]
-    q_ref = np.asarray(jax.vmap(lambda g: path_eval(one.path, g)[0])(gamma))[:, j]
-    qd_ref = np.gradient(q_ref, t)
+    P = cfg.supervisor_period  # check k is plant step k P
+    q_ref, qd_ref = rec["ref_q"][::P, j], rec["ref_qd"][::P, j]
+    # Torques along the reference the supervisor planned (what IA-RNEA certifies); the
+    # executed states add the tracking loop's feedback on top.
     states = [rec[k] for k in ("plant_q", "plant_qd", "plant_qdd")]
-    tau_nom = np.asarray(jax.jit(jax.vmap(lambda *x: rnea(robot, *x)))(*states))
-    band = jax.jit(jax.vmap(lambda *x: ia_rnea(one.model, *x)))(*states)
+    ref = [rec[k] for k in ("ref_q", "ref_qd", "ref_qdd")]
+    tau_nom = np.asarray(jax.jit(jax.vmap(lambda *x: rnea(robot, *x)))(*ref))
+    band = jax.jit(jax.vmap(lambda *x: ia_rnea(one.model, *x)))(*ref)
     t_plant = cfg.plant.dt * np.arange(states[0].shape[0])
     # Target points: when the reference reaches each waypoint (γ = k / W).
     W = one.path.waypoints.shape[0] - 1
