@@ -262,13 +262,20 @@ def run_study(
     from rssm_jax.plots import fig6_boxplots
 
     fig6_boxplots(df, os.path.join(out_dir, "fig6"))
-    dev = jax.devices()[0]
+    return _write_provenance(out_dir, cfg, t0)
+
+
+def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dict:
+    """provenance.json: the config and its hash, device, versions, XLA_FLAGS, commit and
+    the wall time since t0 (perf_counter s); returns the dict."""
     import mujoco
 
+    dev = jax.devices()[0]
     prov = dict(
         study=cfg.name,
         config=cfg.values,
-        config_sha256=digest,
+        config_sha256=cfg.digest(),
+        **extra,
         device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
         jax=jax.__version__,
         mujoco=mujoco.__version__,
@@ -423,19 +430,4 @@ def run_robustness(
     _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
     _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
     fig5_boxplots(df, os.path.join(out_dir, "fig5"))
-    dev = jax.devices()[0]
-    prov = dict(
-        study=cfg.name,
-        config=cfg.values,
-        config_sha256=cfg.digest(),
-        robots=robots,
-        device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
-        jax=jax.__version__,
-        mujoco=__import__("mujoco").__version__,
-        python=platform.python_version(),
-        XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-        git_commit=git_commit(),
-        wall_s=round(time.perf_counter() - t0, 1),
-    )
-    _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
-    return prov
+    return _write_provenance(out_dir, cfg, t0, robots=robots)
