@@ -73,6 +73,12 @@ def main(argv=None) -> int:
             return 2
     from rssm_jax.study import run_robustness, run_study
 
+    try:  # combinations of keys that each pass alone (v_h below the human's speed, ...)
+        cfg.sim()
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
     t0 = time.perf_counter()
 
     def say(line):

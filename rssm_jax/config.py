@@ -239,32 +239,36 @@ class StudyConfig:
             )
         except ValueError as e:
             raise ConfigError(f"human: {e}") from None
-        return SimConfig(
-            horizon_s=v["study"]["horizon_s"],
-            plant=PlantConfig(
-                dt=p["dt"],
-                kp=p["kp"],
-                kd=p["kd"],
-                saturate=p["saturate"],
-                friction_eps=p["friction_eps"],
-            ),
-            stop_time=StopTimeConfig(
-                grid=st["grid"],
-                samples=st["samples"],
-                newton_iters=st["newton_iters"],
-                t_min=st["t_min"],
-                t_wc=st["t_wc"],
-                w0=st["w0"],
-                w1=st["w1"],
-                mode=st["mode"],
-                method=st["method"],
-            ),
-            safety=SafetyConfig(t_r=s["reaction_time"], xi=s["xi"], r_v=s["r_v"], v_h=s["v_h"]),
-            human=human,
-            supervisor=SupervisorConfig(
-                t_ramp=s["restart_time"], hysteresis=s["restart_hysteresis"], t_n=self.t_n
-            ),
-        )
+        try:
+            sim = SimConfig(
+                horizon_s=v["study"]["horizon_s"],
+                plant=PlantConfig(
+                    dt=p["dt"],
+                    kp=p["kp"],
+                    kd=p["kd"],
+                    saturate=p["saturate"],
+                    friction_eps=p["friction_eps"],
+                ),
+                stop_time=StopTimeConfig(
+                    grid=st["grid"],
+                    samples=st["samples"],
+                    newton_iters=st["newton_iters"],
+                    t_min=st["t_min"],
+                    t_wc=st["t_wc"],
+                    w0=st["w0"],
+                    w1=st["w1"],
+                    mode=st["mode"],
+                    method=st["method"],
+                ),
+                safety=SafetyConfig(t_r=s["reaction_time"], xi=s["xi"], r_v=s["r_v"], v_h=s["v_h"]),
+                human=human,
+                supervisor=SupervisorConfig(
+                    t_ramp=s["restart_time"], hysteresis=s["restart_hysteresis"], t_n=self.t_n
+                ),
+            )
+        except ValueError as e:  # keys each in range, together impossible
+            raise ConfigError(str(e)) from None
+        return sim
 
 
 def parse_config(raw: dict) -> StudyConfig:

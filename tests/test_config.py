@@ -46,3 +46,9 @@ def test_bad_configs_name_the_key(tmp_path, capsys, toml, message):
 def test_missing_file(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nope.toml")]) == 2
     assert "no such config file" in capsys.readouterr().err
+
+
+def test_keys_that_cannot_work_together_are_a_config_error():
+    cfg = parse_config({"safety": {"v_h": 1.0}})  # each key in range
+    with pytest.raises(ConfigError, match="safety.v_h"):
+        cfg.sim()
