@@ -304,6 +304,13 @@ def _valid_transition(path: Path, tr: Transition, ts_prev=None, cfg=None) -> jax
     return ok
 
 
+def _sanitise_transition(path: Path, tr: Transition, ok):
+    """:func:`_sanitise` for a Transition: harmless t_n and scale in masked-out lanes too."""
+    path, state = _sanitise(path, tr.state, ok)
+    one = lambda x: jnp.where(ok, x, 1.0)
+    return path, dataclasses.replace(tr, state=state, t_n=one(tr.t_n), scale=one(tr.scale))
+
+
 def _sanitise(path: Path, state: TimingState, ok):
     """Replaces bad values by harmless ones so that masked-out lanes stay NaN-free."""
     w = jnp.where(jnp.isfinite(path.waypoints), path.waypoints, 0.0)
@@ -522,10 +529,7 @@ def stop_margin(model, path: Path, state: TimingState, T, cfg: StopTimeConfig | 
 
 def _transition_margin(model, path, tr: Transition, T, cfg):
     ok = _valid_transition(path, tr) & jnp.isfinite(T) & (T > 0.0)
-    path_s, state_s = _sanitise(path, tr.state, ok)
-    tr_s = dataclasses.replace(
-        tr, state=state_s, t_n=jnp.where(ok, tr.t_n, 1.0), scale=jnp.where(ok, tr.scale, 1.0)
-    )
+    path_s, tr_s = _sanitise_transition(path, tr, ok)
     x = jnp.where(ok, T / tr_s.scale, cfg.t_wc)
     m = _margin(cfg, model, path_s, tr_s, x)
     return jnp.where(ok, m, jnp.inf)
@@ -538,10 +542,9 @@ def restart_margin(model, path: Path, gamma0, T, t_n, cfg: StopTimeConfig | None
     :func:`stop_margin` otherwise."""
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
-    z = jnp.zeros_like(jnp.asarray(gamma0, dtype=jnp.result_type(gamma0, float)))
-    _raise_if_invalid("restart_margin", path, TimingState(jnp.asarray(gamma0) + z, z, z), T=T)
-    T = jnp.asarray(T, dtype=jnp.result_type(T, float))
     tr = restart_transition(gamma0, t_n, cfg.t_min, cfg)
+    _raise_if_invalid("restart_margin", path, tr.state, T=T)
+    T = jnp.asarray(T, dtype=jnp.result_type(T, float))
     return _transition_margin(model, path, tr, T, cfg)
 
 
@@ -618,9 +621,7 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig) -> StopTim
     ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
     dtype = ts_prev.dtype
     ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg)
-    path, state = _sanitise(path, tr.state, ok)
-    scale = jnp.where(ok, tr.scale, 1.0)
-    tr = dataclasses.replace(tr, state=state, t_n=jnp.where(ok, tr.t_n, 1.0), scale=scale)
+    path, tr = _sanitise_transition(path, tr, ok)
     ts_prev = jnp.where(ok, ts_prev, cfg.t_wc)
     margin = functools.partial(_margin, cfg, model, path, tr)
 
@@ -667,7 +668,7 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig) -> StopTim
     m = jnp.where(any_f, cand_m[best], mg[-1])
     iters = jnp.sum(jnp.where(has, n_ref, 0)).astype(jnp.int32)
     return StopTimeResult(
-        ts=jnp.where(ok, ts, cfg.t_wc) * scale,
+        ts=jnp.where(ok, ts, cfg.t_wc) * tr.scale,
         margin=jnp.where(ok, m, jnp.inf),
         feasible=ok & any_f,
         iters=jnp.where(ok, iters, 0),
@@ -706,13 +707,12 @@ def restart_time(
     """
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
-    z = jnp.zeros_like(jnp.asarray(gamma0, dtype=jnp.result_type(gamma0, float)))
-    _raise_if_invalid("restart_time", path, TimingState(jnp.asarray(gamma0) + z, z, z))
+    tr = restart_transition(gamma0, t_n, t_ramp_min, cfg)
+    _raise_if_invalid("restart_time", path, tr.state)
     if _concrete(t_n, t_ramp_min):
         for name, v in (("t_n", t_n), ("t_ramp_min", t_ramp_min)):
             if not (np.isfinite(float(v)) and float(v) > 0):
                 raise ValueError(f"restart_time: {name} = {float(v)!r} s; need a finite value > 0")
-    tr = restart_transition(gamma0, t_n, t_ramp_min, cfg)
     return transition_time(model, path, tr, cfg.t_min, cfg)
 
 
