@@ -128,10 +128,7 @@ def main(argv=None):
     out["steady_total_s"] = float(steady_total)
 
     t2 = time.perf_counter()
-    rows = []
-    for i, b in enumerate(bounds):
-        part = jax.tree.map(lambda x, i=i: x[i * R : (i + 1) * R], metrics)
-        rows += st._metrics_rows(part, b, range(R))
+    rows = st.batch_rows(metrics, bounds, range(R))
     import pandas as pd
 
     from rssm_jax.plots import fig6_boxplots

@@ -37,6 +37,7 @@ from rssm_jax.trajectory import sample_task
 
 __all__ = [
     "PAPER_TABLE1",
+    "batch_rows",
     "git_commit",
     "study_inputs",
     "run_study",
@@ -170,6 +171,15 @@ def _bar(progress, total):
     return tqdm(total=total, unit="sim-s", desc="simulated", dynamic_ncols=True)
 
 
+def batch_rows(m: sim.RunMetrics, bounds, runs: range) -> list[dict]:
+    """The runs.csv rows of a batch simulated as :func:`_batch` builds it (bound-major:
+    lanes [i R, (i + 1) R) are bound i)."""
+    n, rows = len(runs), []
+    for i, b in enumerate(bounds):
+        rows += _metrics_rows(jax.tree.map(lambda x, i=i: x[i * n : (i + 1) * n], m), b, runs)
+    return rows
+
+
 def _metrics_rows(m: sim.RunMetrics, bound: float, runs: range) -> list[dict]:
     rows = []
     for k, r in enumerate(runs):
@@ -242,10 +252,7 @@ def run_study(
         m, _ = sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick)
         if bar is not None:  # the loop exits once every run is done: skip the rest
             bar.update(simcfg.horizon_s - seen[0])
-        new, n = [], len(runs)
-        for i, b in enumerate(bounds):
-            part = jax.tree.map(lambda x, i=i, n=n: x[i * n : (i + 1) * n], m)
-            new += _metrics_rows(part, b, runs)
+        new = batch_rows(m, bounds, runs)
         _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
         say(f"runs {runs.start}-{runs.stop - 1}: {path} ({time.perf_counter() - tc:.0f} s)")
         rows += new
