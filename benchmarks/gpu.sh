@@ -4,9 +4,9 @@
 # /tmp/site. Logs, JSON and tarballs go to $OUT (default ./gpu_out).
 #
 #   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
-#   bash benchmarks/gpu.sh table1                      # make table1 on the GPU
+#   bash benchmarks/gpu.sh solver table1               # issue 6: solve paths, make table1
 #   bash benchmarks/gpu.sh robustness
-# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
+# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_SOLVER, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
 # STUDY_ARGS: extra CLI arguments of the studies (e.g. --chunk-runs 50).
 set -uo pipefail
 OUT=${OUT:-gpu_out}
@@ -27,6 +27,11 @@ for stage in "$@"; do
              --json "$OUT/sim20.json" > "$OUT/sim20.log" 2>&1 ;;
     dynamics) timeout "${T_DYN:-150}" python3 benchmarks/dynamics.py --skip-oracles \
                 --json "$OUT/dynamics.json" > "$OUT/dynamics.log" 2>&1 ;;
+    solver) for u in on off; do
+              timeout "${T_SOLVER:-200}" python3 benchmarks/solver.py --lanes 700 --screens 0,1 \
+                --ia-sizes 10000,100000,369600 --unroll $u --json "$OUT/solver_unroll_$u.json" \
+                > "$OUT/solver_unroll_$u.log" 2>&1
+            done ;;
     stoptime) timeout "${T_ST:-150}" python3 benchmarks/stoptime.py --slsqp-states 0 \
                 --cont-states 0 --sizes 1,1000,10000,100000 > "$OUT/stoptime.log" 2>&1 ;;
     table1|robustness)

@@ -89,6 +89,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "w1": (0.1, _num(0.0, 1e6, lo_open=True)),
         "mode": ("samples", dict(kind="choice", choices=("samples", "continuous"))),
         "method": ("regressor", dict(kind="choice", choices=("naive", "barycentric", "regressor"))),
+        # The screened grid search (same result; 0: every grid point in full).
+        "screen": (1, _num(0, 1024, integer=True)),
     },
     "plant": {
         "backend": ("mjx", dict(kind="choice", choices=("mjx",))),
@@ -259,6 +261,7 @@ class StudyConfig:
                     w1=st["w1"],
                     mode=st["mode"],
                     method=st["method"],
+                    screen=st["screen"],
                 ),
                 safety=SafetyConfig(t_r=s["reaction_time"], xi=s["xi"], r_v=s["r_v"], v_h=s["v_h"]),
                 human=human,

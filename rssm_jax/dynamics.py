@@ -51,6 +51,17 @@ METHODS = ("naive", "barycentric", "regressor")
 _m = iv._mul
 
 
+# Whether the link recursions are unrolled: None unrolls them on accelerators, where the
+# unrolled chain fuses into a few kernels (a scan launches each step's kernels and writes
+# its outputs to memory), and keeps the scan on XLA:CPU, which runs both alike and
+# compiles the scan ~2x faster. True/False force it (benchmarks/solver.py --unroll).
+UNROLL: bool | None = None
+
+
+def _unroll() -> bool:
+    return jax.default_backend() != "cpu" if UNROLL is None else UNROLL
+
+
 def _rz_T(c, s, v):
     """Rz(q)ᵀ v for (..., 3) operands (cos/sin may be intervals)."""
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
@@ -115,7 +126,9 @@ def kinematics(robot: RobotModel, q, qd, qdd):
 
     zero = jnp.zeros(3, robot.gravity.dtype)
     init = tuple(_like(v, promote) for v in (zero, zero, -robot.gravity))
-    _, (ws, wds, vds) = jax.lax.scan(step, init, (robot.rot, robot.pos, c, s, qd, qdd))
+    _, (ws, wds, vds) = jax.lax.scan(
+        step, init, (robot.rot, robot.pos, c, s, qd, qdd), unroll=_unroll()
+    )
     return ws, wds, vds, (c, s)
 
 
@@ -227,7 +240,11 @@ def _backward(robot: RobotModel, cs, f_own, n_own):
 
     zero = _like(jnp.zeros(3), promote)
     _, taus = jax.lax.scan(
-        step, (zero, zero), (f_own, n_own, rot_next, pos_next, c_next, s_next), reverse=True
+        step,
+        (zero, zero),
+        (f_own, n_own, rot_next, pos_next, c_next, s_next),
+        reverse=True,
+        unroll=_unroll(),
     )
     return taus
 
@@ -297,7 +314,9 @@ def regressor(robot: RobotModel, q, qd, qdd):
         return out, out
 
     init = (_like(jnp.eye(3), promote), _like(jnp.zeros(3), promote))
-    _, (Rw, ow) = jax.lax.scan(frame, init, (robot.rot, robot.pos, c, s))  # base frame
+    _, (Rw, ow) = jax.lax.scan(
+        frame, init, (robot.rot, robot.pos, c, s), unroll=_unroll()
+    )  # base frame
     z = Rw[:, :, 2]  # (n, 3): z_i in the base frame
     RwT = Rw.swapaxes(-1, -2)
     u = iv.matvec(RwT[None, :, :, :], z[:, None, :])  # (i, j, 3) = R_jᵀ z_i

@@ -120,6 +120,9 @@ class StopTimeConfig:
       ``lax.map`` (False); None: vmap on accelerators, lax.map on XLA:CPU (which compiles
       it 3-6× faster and runs it no slower). The results agree to rounding.
     corners: the continuous mode's corner form (module docstring).
+    screen: samples per grid point in the screened grid search (solver step 1 in the
+      module docstring); 0 evaluates every grid point in full (the reference path).
+      Same result either way; the screen applies when n_brackets == 1 and w1 < w0.
     """
 
     grid: int = _static(default=32)
@@ -135,6 +138,7 @@ class StopTimeConfig:
     brackets: int | None = _static(default=None)
     vectorize: bool | None = _static(default=None)
     corners: bool = _static(default=True)
+    screen: int = _static(default=1)
 
     def __post_init__(self):
         if self.grid < 2:
@@ -156,8 +160,18 @@ class StopTimeConfig:
             raise ValueError(f"StopTimeConfig.mode = {self.mode!r}; one of {MODES}")
         if self.method not in METHODS:
             raise ValueError(f"StopTimeConfig.method = {self.method!r}; one of {METHODS}")
+        if not 0 <= self.screen <= self.samples:
+            raise ValueError(
+                f"StopTimeConfig.screen = {self.screen}; need 0 <= screen <= samples "
+                f"({self.samples})"
+            )
         if self.brackets is not None and self.brackets < 1:
             raise ValueError(f"StopTimeConfig.brackets = {self.brackets}; need >= 1 or None")
+
+    @property
+    def screened(self) -> bool:
+        """Whether :func:`stop_time` takes the screened grid search."""
+        return self.screen > 0 and self.n_brackets == 1 and self.w1 < self.w0
 
     @property
     def n_brackets(self) -> int:
@@ -585,7 +599,7 @@ def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
     x0 = xi + (xf - xi) * m_inf / (m_inf - m_fea)
     t0 = propose(1.0 / x0, t_inf, t_fea)
 
-    def body(_, c):
+    def body(c):
         t_inf, t_fea, m_fea, t, done, n = c
         m, dm = _value_and_slope(cfg, model, path, tr, t)
         feas = m <= 0.0
@@ -611,18 +625,25 @@ def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
         )
 
     init = (t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= tol, jnp.zeros((), jnp.int32))
-    _, t_fea, m_fea, _, _, n = jax.lax.fori_loop(0, cfg.newton_iters, body, init)
+    # A while loop, not a fixed count: a converged bracket changes nothing, and a batch
+    # stops as soon as all of its brackets have converged (most do in one step).
+    _, t_fea, m_fea, _, _, n = jax.lax.while_loop(
+        lambda c: ~c[4] & (c[5] < cfg.newton_iters), body, init
+    )
     return t_fea, m_fea, n
 
 
-def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig) -> StopTimeResult:
+def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=True):
     """The solve in the solver's units x ∈ [t_min, t_wc] (duration x · tr.scale); ts_prev
-    in those units too. Returns ts in seconds."""
+    in those units too. Returns ts in seconds. Lanes with ``active`` False are flagged
+    infeasible and skip the searches that loop."""
     ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
     dtype = ts_prev.dtype
-    ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg)
+    ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg) & active
     path, tr = _sanitise_transition(path, tr, ok)
     ts_prev = jnp.where(ok, ts_prev, cfg.t_wc)
+    if cfg.screened:
+        return _solve_screened(model, path, tr, ts_prev, cfg, ok)
     margin = functools.partial(_margin, cfg, model, path, tr)
 
     # 1. grid (and T_prev), outward rounding on.
@@ -675,6 +696,95 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig) -> StopTim
     )
 
 
+def _screen_samples(cfg: StopTimeConfig, tr: Transition) -> jax.Array:
+    """(screen,) the samples a grid point is screened with: those nearest the peak of
+    |γ̈|, where a too-short law first exceeds the limits (s = 1/3 for a stop from
+    constant speed, the middle of a restart ramp)."""
+    K = cfg.samples
+    peak = jnp.where(tr.restart, round((K - 1) / 2), round((K - 1) / 3))
+    offsets = np.array([(-1) ** (i + 1) * ((i + 1) // 2) for i in range(cfg.screen)])
+    return jnp.clip(peak + offsets, 0, K - 1)
+
+
+def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, ok):
+    """:func:`_solve` when one bracket is refined and eq. 9 increases with T (w1 < w0).
+
+    Then the optimum over the reference path's candidates depends only on the first
+    feasible grid point g_j, the full margins at g_(j-1), g_j and T_prev, and the refined
+    bracket (g_(j-1), g_j]: every grid point above g_j has a larger objective, and the
+    lowest sign change is that bracket. So: (a) each grid point is screened by
+    ``cfg.screen`` of its pieces (and the reversal condition), a lower bound on its
+    margin, so a positive screen proves it infeasible (in ``samples`` mode, also by
+    sample 0, which no T changes); (b) the unscreened points are
+    evaluated in full in increasing T until the first feasible one; (c) g_(j-1) (or t_wc
+    when none is feasible) and T_prev in full. The result (ts, margin, feasible) is the
+    reference path's; ``iters`` counts only the bracket refined here.
+    """
+    G = cfg.grid
+    Tg = cfg.grid_points(ts_prev.dtype)
+    margin = functools.partial(_margin, cfg, model, path, tr)
+    ks = _screen_samples(cfg, tr)
+
+    def screen(x):
+        T = x * tr.scale
+        r = _map(cfg, lambda k: _ratio_at(cfg, model, path, tr, T, k), ks)
+        return jnp.maximum(jnp.max(r) - 1.0, _reversal(tr, T))
+
+    # (a) screen; (b) full margins at the unscreened points, lowest first. In ``samples``
+    # mode sample 0 is the law's start, the same for every T (the state at t*, or rest
+    # for a ramp): where it exceeds the limits no T is feasible.
+    lb = _map(cfg, screen, Tg)
+    if cfg.mode == "samples":
+        lb = jnp.maximum(lb, _ratio_at(cfg, model, path, tr, Tg[0] * tr.scale, 0) - 1.0)
+    open_ = lb <= 0.0
+    idx = jnp.arange(G)
+
+    def next_open(i):
+        return jnp.min(jnp.where(open_ & (idx >= i), idx, G))
+
+    def body(c):
+        i, _, _ = c
+        m = margin(Tg[jnp.minimum(i, G - 1)])
+        return jnp.where(m <= 0.0, i, next_open(i + 1)), m <= 0.0, m
+
+    i0 = next_open(0)
+    j, found, m_j = jax.lax.while_loop(
+        lambda c: ok & ~c[1] & (c[0] < G), body, (i0, jnp.zeros((), bool), jnp.inf + Tg[0])
+    )
+    found &= ok
+    j = jnp.minimum(j, G - 1)
+    # (c) the infeasible end of the bracket (t_wc's margin when nothing is feasible).
+    a = jnp.where(found, jnp.maximum(j - 1, 0), G - 1)
+    m_a, m_prev = _map(cfg, margin, jnp.stack([Tg[a], ts_prev]))
+    has = found & (j > 0)
+    t_fea, t_inf = Tg[j], Tg[a]
+    if cfg.newton_iters > 0:
+        t_ref, m_ref, n_ref = _refine(
+            cfg, model, path, tr, t_inf, t_fea, jnp.where(has, m_a, 1.0),
+            jnp.where(has, m_j, -1.0)
+        )
+    else:
+        t_ref, m_ref, n_ref = t_fea, m_j, jnp.zeros((), jnp.int32)
+    t_ref = jnp.where(has, t_ref, t_fea)
+    m_ref = jnp.where(has, m_ref, m_j)
+
+    # eq. 9 over the candidates, in the reference path's order (ties resolve alike).
+    cand_t = jnp.stack([t_ref, t_fea, ts_prev])
+    cand_m = jnp.stack([m_ref, m_j, m_prev])
+    cand_f = jnp.stack([has, found, m_prev <= 0.0])
+    obj = jnp.where(cand_f, stop_objective(cand_t, ts_prev, cfg), jnp.inf)
+    best = jnp.argmin(obj)
+    any_f = jnp.any(cand_f)
+    ts = jnp.where(any_f, cand_t[best], cfg.t_wc)
+    m = jnp.where(any_f, cand_m[best], m_a)
+    return StopTimeResult(
+        ts=jnp.where(ok, ts, cfg.t_wc) * tr.scale,
+        margin=jnp.where(ok, m, jnp.inf),
+        feasible=ok & any_f,
+        iters=jnp.where(ok & has, n_ref, 0).astype(jnp.int32),
+    )
+
+
 _solve_jit = jax.jit(_solve)
 
 
@@ -717,13 +827,14 @@ def restart_time(
 
 
 def transition_time(
-    model, path: Path, tr: Transition, ts_prev, cfg: StopTimeConfig | None = None
+    model, path: Path, tr: Transition, ts_prev, cfg: StopTimeConfig | None = None, active=True
 ) -> StopTimeResult:
     """:func:`stop_time` or :func:`restart_time` chosen per lane by ``tr.restart`` (one
     solve for a batch in which some runs move and others wait to restart). ts_prev is in
     the solver's units (the previous stop time for a stop; t_min for a restart, which
     makes eq. 9 the shortest ramp). No eager input checks: the lane is flagged
-    infeasible instead."""
+    infeasible instead. active: () bool; False marks a lane whose result is not needed
+    (flagged infeasible, and it keeps no batched search looping)."""
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
-    return _solve_jit(model, path, tr, ts_prev, cfg)
+    return _solve_jit(model, path, tr, ts_prev, cfg, active)

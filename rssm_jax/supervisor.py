@@ -206,7 +206,8 @@ def check(
     ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
     tr = _select(waiting, ramp_tr, stop_tr)
     ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
-    res = stoptime.transition_time(model, path, tr, ts_prev, stcfg)
+    # STOPPING and DONE runs use no solve: they keep no batched search looping.
+    res = stoptime.transition_time(model, path, tr, ts_prev, stcfg, active=moving | waiting)
     T = jnp.where(res.feasible, res.ts, stcfg.t_wc)
     radii = safety.zone_radii(nominal, safety_cfg, q, qd, T, (path, s_star), human)
     dang = safety.danger(nominal, safety_cfg, q, radii, human)

@@ -1,5 +1,6 @@
 """The MJX closed loop: tracking, stops near a parked human, sharding and determinism."""
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -104,12 +105,25 @@ def test_parked_human_stops_robot_and_keeps_clearance():
     assert np.all(m.min_clearance > 0.0), m.min_clearance
 
 
-def test_same_seed_is_bit_identical():
+def test_same_seed_is_bit_identical_and_screened_solve_matches_reference():
     robot, inputs = _inputs(2, seed=3)
     a, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
     b, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
     for k in a.__dict__:
         np.testing.assert_array_equal(a.__dict__[k], b.__dict__[k], err_msg=k)
+    # Parity (issue 6): the reference grid (every grid point in full) gives the same runs.
+    # The screened search is the same computation with fewer evaluations, so integers
+    # must be equal and floats equal to rounding (1e-12 relative; measured: identical).
+    ref_cfg = dataclasses.replace(_cfg(HumanConfig()), stop_time=dataclasses.replace(STOP, screen=0))
+    assert STOP.screened and not ref_cfg.stop_time.screened
+    r, _ = sim.simulate(inputs, robot, ref_cfg)
+    assert np.all(a.r_stops > 0), a.r_stops  # the human is met: stops happen
+    for k in a.__dict__:
+        x, y = np.asarray(a.__dict__[k]), np.asarray(r.__dict__[k])
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=0.0, err_msg=k)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=k)
 
 
 def test_horizon_shorter_than_task_is_an_error():
