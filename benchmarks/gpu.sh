@@ -28,7 +28,7 @@ for stage in "$@"; do
     dynamics) timeout "${T_DYN:-150}" python3 benchmarks/dynamics.py --skip-oracles \
                 --json "$OUT/dynamics.json" > "$OUT/dynamics.log" 2>&1 ;;
     solver) for u in on off; do
-              timeout "${T_SOLVER:-200}" python3 benchmarks/solver.py --lanes 700 --screens 0,1 \
+              timeout "${T_SOLVER:-200}" python3 benchmarks/solver.py --lanes 700 --screens 0,1,2 \
                 --ia-sizes 10000,100000,369600 --unroll $u --json "$OUT/solver_unroll_$u.json" \
                 > "$OUT/solver_unroll_$u.log" 2>&1
             done ;;

@@ -463,9 +463,12 @@ def _continuous_ratio(cfg: StopTimeConfig, model, path: Path, timing: TimingStat
     return jnp.max(iv.abs_max(tau) / box.nominal.tau_max)
 
 
+def _vectorized(cfg: StopTimeConfig) -> bool:
+    return cfg.vectorize if cfg.vectorize is not None else jax.default_backend() != "cpu"
+
+
 def _map(cfg: StopTimeConfig, f, xs):
-    vec = cfg.vectorize if cfg.vectorize is not None else jax.default_backend() != "cpu"
-    return jax.vmap(f)(xs) if vec else jax.lax.map(f, xs)
+    return jax.vmap(f)(xs) if _vectorized(cfg) else jax.lax.map(f, xs)
 
 
 def _reversal(tr: Transition, T):
@@ -518,6 +521,14 @@ def _value_and_slope(cfg, model, path, tr, T):
     """(m(T) with outward rounding, dm/dT of its active piece) for Newton steps."""
     pieces = _pieces(cfg, model, path, tr, T)
     j = jnp.argmax(pieces)
+    if _vectorized(cfg):
+        # On an accelerator the batch is latency-bound here: the tangents of every piece
+        # in the same pass beat a second pass for the active one.
+        with iv.outward_rounding(False):
+            _, dps = jax.jvp(
+                lambda t: _pieces(cfg, model, path, tr, t), (T,), (jnp.ones_like(T),)
+            )
+        return jnp.max(pieces), dps[j]
     with iv.outward_rounding(False):
         _, dm = jax.jvp(
             lambda t: _piece_at(cfg, model, path, tr, t, j), (T,), (jnp.ones_like(T),)
@@ -664,7 +675,8 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=Tru
     t_inf = jnp.where(lo_fea, Tg[sel], Tg[sel + 1])
     m_fea = jnp.where(lo_fea, mg[sel + 1], mg[sel])
     m_inf = jnp.where(lo_fea, mg[sel], mg[sel + 1])
-    # Lanes without a bracket get a harmless one (they are masked below).
+    # Lanes without a bracket get a harmless, zero-width one (they are masked below).
+    t_inf = jnp.where(has, t_inf, t_fea)
     m_inf_safe = jnp.where(has, m_inf, 1.0)
     m_fea_safe = jnp.where(has, m_fea, -1.0)
     if cfg.newton_iters > 0:
@@ -697,12 +709,13 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=Tru
 
 
 def _screen_samples(cfg: StopTimeConfig, tr: Transition) -> jax.Array:
-    """(screen,) the samples a grid point is screened with: those nearest the peak of
-    |γ̈|, where a too-short law first exceeds the limits (s = 1/3 for a stop from
-    constant speed, the middle of a restart ramp)."""
+    """(screen,) the samples a grid point is screened with: the peak of |γ̈|, where a
+    too-short law first exceeds the limits (s = 1/3 for a stop from constant speed, the
+    middle of a restart ramp), then two apart on either side, earlier first (on longer
+    stops the speed terms move the active sample towards the start)."""
     K = cfg.samples
     peak = jnp.where(tr.restart, round((K - 1) / 2), round((K - 1) / 3))
-    offsets = np.array([(-1) ** (i + 1) * ((i + 1) // 2) for i in range(cfg.screen)])
+    offsets = np.array([(-1) ** i * 2 * ((i + 1) // 2) for i in range(cfg.screen)])
     return jnp.clip(peak + offsets, 0, K - 1)
 
 
@@ -720,44 +733,51 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     when none is feasible) and T_prev in full. The result (ts, margin, feasible) is the
     reference path's; ``iters`` counts only the bracket refined here.
     """
-    G = cfg.grid
+    G, P = cfg.grid, cfg.screen
     Tg = cfg.grid_points(ts_prev.dtype)
     margin = functools.partial(_margin, cfg, model, path, tr)
-    ks = _screen_samples(cfg, tr)
 
-    def screen(x):
-        T = x * tr.scale
-        r = _map(cfg, lambda k: _ratio_at(cfg, model, path, tr, T, k), ks)
-        return jnp.maximum(jnp.max(r) - 1.0, _reversal(tr, T))
-
-    # (a) screen; (b) full margins at the unscreened points, lowest first. In ``samples``
-    # mode sample 0 is the law's start, the same for every T (the state at t*, or rest
-    # for a ramp): where it exceeds the limits no T is feasible.
-    lb = _map(cfg, screen, Tg)
+    # (a) the screen, as one batch of (T, sample) pairs: cfg.screen samples at every grid
+    # point and, in ``samples`` mode, sample 0 once: it is the law's start, the same for
+    # every T (the state at t*, or rest for a ramp), and where it exceeds the limits no T
+    # is feasible.
+    xs, ks = jnp.repeat(Tg, P), jnp.tile(_screen_samples(cfg, tr), G)
     if cfg.mode == "samples":
-        lb = jnp.maximum(lb, _ratio_at(cfg, model, path, tr, Tg[0] * tr.scale, 0) - 1.0)
+        xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
+    r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]), (xs, ks))
+    lb = jnp.maximum(jnp.max(r[: G * P].reshape(G, P), axis=1) - 1.0, _reversal(tr, Tg * tr.scale))
+    if cfg.mode == "samples":
+        lb = jnp.maximum(lb, r[-1] - 1.0)
     open_ = lb <= 0.0
     idx = jnp.arange(G)
 
     def next_open(i):
         return jnp.min(jnp.where(open_ & (idx >= i), idx, G))
 
+    # (b) + (c) in one loop: each pass evaluates in full the lowest open point g_i, and
+    # g_(i-1), T_prev and t_wc beside it (one batch, one compiled copy of the margin);
+    # it runs at least once, so T_prev and t_wc are known even with no open point.
     def body(c):
-        i, _, _ = c
-        m = margin(Tg[jnp.minimum(i, G - 1)])
-        return jnp.where(m <= 0.0, i, next_open(i + 1)), m <= 0.0, m
+        i, _, _, _ = c
+        ic = jnp.minimum(i, G - 1)
+        m4 = _map(cfg, margin, jnp.stack([Tg[ic], Tg[jnp.maximum(ic - 1, 0)], ts_prev, Tg[-1]]))
+        feas = (m4[0] <= 0.0) & (i < G)
+        return jnp.where(feas, i, next_open(i + 1)), feas, m4, jnp.ones((), bool)
 
-    i0 = next_open(0)
-    j, found, m_j = jax.lax.while_loop(
-        lambda c: ok & ~c[1] & (c[0] < G), body, (i0, jnp.zeros((), bool), jnp.inf + Tg[0])
+    init = (next_open(0), jnp.zeros((), bool), jnp.full(4, jnp.inf, Tg.dtype), jnp.zeros((), bool))
+    j, found, m4, _ = jax.lax.while_loop(
+        lambda c: ok & (~c[3] | (~c[1] & (c[0] < G))), body, init
     )
     found &= ok
     j = jnp.minimum(j, G - 1)
-    # (c) the infeasible end of the bracket (t_wc's margin when nothing is feasible).
-    a = jnp.where(found, jnp.maximum(j - 1, 0), G - 1)
-    m_a, m_prev = _map(cfg, margin, jnp.stack([Tg[a], ts_prev]))
+    a = jnp.maximum(j - 1, 0)
+    m_j, m_prev = m4[0], m4[2]
+    m_a = jnp.where(found, m4[1], m4[3])  # t_wc's margin is the one reported when none is feasible
     has = found & (j > 0)
-    t_fea, t_inf = Tg[j], Tg[a]
+    # Without a bracket the refinement gets a zero-width one: converged, it keeps no
+    # batched Newton loop going.
+    t_fea = Tg[j]
+    t_inf = jnp.where(has, Tg[a], t_fea)
     if cfg.newton_iters > 0:
         t_ref, m_ref, n_ref = _refine(
             cfg, model, path, tr, t_inf, t_fea, jnp.where(has, m_a, 1.0),
