@@ -22,14 +22,22 @@ paper's Case 1) or a :class:`~rssm_jax.robot.RobotModel` (nominal point torques 
     torque's affine dependence on (γ̇², γ̈) is bounded exactly at the four corners of
     their box; ``corners=False`` is eq. 4 in plain interval arithmetic (looser).
 
-Solver (:func:`stop_time`), fixed work per call so that it jits and vmaps:
+Solver (:func:`stop_time`), jit- and vmap-compatible (its loops are ``while_loop``s, so
+a vmapped batch runs each as long as its slowest lane):
 
-1. grid: m on ``grid`` log-spaced T in [t_min, t_wc] and at T_prev;
+1. grid: m on ``grid`` log-spaced T in [t_min, t_wc] and at T_prev. The reference path
+   (``screen=0``) evaluates every grid point in full. The default screened search gives
+   the same result with ~4-5× fewer torque evaluations when eq. 9 increases with T
+   (w1 < w0, one bracket): it needs only the first feasible grid point and its lower
+   neighbour, so each grid point is first screened by one sample near the peak
+   deceleration (a positive sample proves it infeasible) and only the unscreened points
+   are evaluated in full, lowest first (:func:`_solve_screened`);
 2. projected Newton on the sign-change brackets of the grid (the ``n_brackets`` whose
    best possible objective is lowest): Newton steps on m = 0 in 1/T (where the dominant
    inertial term ∝ 1/T is linear), the derivative from ``jax.jvp``, each step aimed
    ``tol / 2`` past the root on the feasible side and projected into the bracket, with
-   bisection when a step leaves it; each bracket keeps its best feasible point;
+   bisection when a step leaves it; each bracket keeps its best feasible point, and
+   stops once converged (most lanes converge at the first step);
 3. eq. 9 over all feasible candidates (refined bracket ends, feasible grid points,
    T_prev when feasible), the best returned;
 4. nothing feasible: t_wc with ``feasible=False``.
