@@ -118,8 +118,9 @@ def main(argv=None):
                   f"{row['max_dts']:.2g} | {row['max_dm']:.2g} | {row['feasible_equal']} | "
                   f"{row['newton_mean']:.2f} |")
     if args.ia_sizes:
-        print(f"\n| ia_rnea batch | ns/eval | evals/s | vs FP64 floor ({IA_RNEA_FLOPS} flops) |")
-        print("| --- | --- | --- | --- |")
+        print(f"\n| ia_rnea batch | ns/eval | evals/s | achieved ({IA_RNEA_FLOPS} flops/eval) | "
+              "bytes/eval (XLA cost analysis) |")
+        print("| --- | --- | --- | --- | --- |")
         paths, states, _ = _bst.make_states(robot, box, 64, args.tasks, args.seed)
         q, qd, qdd = jax.vmap(joint_state)(paths, states)
         rng = np.random.default_rng(args.seed)
@@ -129,10 +130,13 @@ def main(argv=None):
             Q = q[idx] + 1e-3 * jnp.asarray(rng.standard_normal((n, 7)))
             _, _, t = timed(f, Q, qd[idx], qdd[idx])
             rate = n / t
-            out["ia_rnea"].append(dict(batch=n, s=t, evals_per_s=rate,
+            cost = f.lower(Q, qd[idx], qdd[idx]).compile().cost_analysis()
+            cost = cost[0] if isinstance(cost, list) else cost
+            nbytes = float(cost.get("bytes accessed", float("nan"))) / n
+            out["ia_rnea"].append(dict(batch=n, s=t, evals_per_s=rate, bytes_per_eval=nbytes,
                                        tflops=rate * IA_RNEA_FLOPS / 1e12))
             print(f"| {n} | {t / n * 1e9:.2f} | {rate:.3g} | "
-                  f"{rate * IA_RNEA_FLOPS / 1e12:.3f} TFLOP/s |")
+                  f"{rate * IA_RNEA_FLOPS / 1e12:.3f} TFLOP/s | {nbytes:.0f} |")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
