@@ -1,6 +1,6 @@
-"""The MJX closed loop: tracking, stops near a parked human, sharding and determinism."""
+"""The MJX closed loop: tracking, stops near a parked human, determinism, sharding and the
+screened stop-time search against the reference."""
 
-import dataclasses
 import os
 import subprocess
 import sys
@@ -92,38 +92,21 @@ def test_far_human_no_stops_and_tracks():
     assert rec["ref_qdd"].shape == rec["plant_qdd"].shape == (2, steps[-1] + 4 * P, 7)
 
 
-def test_parked_human_stops_robot_and_keeps_clearance():
+def test_parked_human_stops_robot_keeps_clearance_deterministically():
     robot, inputs = _inputs(1)
     # Parked 0.4 m beyond the task's goal (radially): in the way, clear of the start pose.
     goal = np.asarray(tool_point(robot, inputs.path.waypoints[0, -1]))
     x, y = goal[:2] * (1.0 + 0.4 / np.linalg.norm(goal[:2]))
     parked = HumanConfig(speed=0.0, distance=float(x), path_center=float(y))
     m, _ = sim.simulate(inputs, robot, _cfg(parked))
+    # Deterministic: the same inputs give the same bits (the second call reuses the compile).
+    again, _ = sim.simulate(inputs, robot, _cfg(parked))
+    for k in m.__dict__:
+        np.testing.assert_array_equal(m.__dict__[k], again.__dict__[k], err_msg=k)
     assert np.all(m.r_stops >= 1), m.r_stops
     assert not m.done[0]  # the human blocks the goal: stop, creep on when clear, stop again
     # Never closer than r_v + r_h while the reference moves.
     assert np.all(m.min_clearance > 0.0), m.min_clearance
-
-
-def test_same_seed_is_bit_identical_and_screened_solve_matches_reference():
-    robot, inputs = _inputs(2, seed=3)
-    a, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
-    b, _ = sim.simulate(inputs, robot, _cfg(HumanConfig()))
-    for k in a.__dict__:
-        np.testing.assert_array_equal(a.__dict__[k], b.__dict__[k], err_msg=k)
-    # Parity (issue 6): the reference grid (every grid point in full) gives the same runs.
-    # The screened search is the same computation with fewer evaluations, so integers
-    # must be equal and floats equal to rounding (1e-12 relative; measured: identical).
-    ref_cfg = dataclasses.replace(_cfg(HumanConfig()), stop_time=dataclasses.replace(STOP, screen=0))
-    assert STOP.screened and not ref_cfg.stop_time.screened
-    r, _ = sim.simulate(inputs, robot, ref_cfg)
-    assert np.all(a.r_stops > 0), a.r_stops  # the human is met: stops happen
-    for k in a.__dict__:
-        x, y = np.asarray(a.__dict__[k]), np.asarray(r.__dict__[k])
-        if np.issubdtype(x.dtype, np.floating):
-            np.testing.assert_allclose(x, y, rtol=1e-12, atol=0.0, err_msg=k)
-        else:
-            np.testing.assert_array_equal(x, y, err_msg=k)
 
 
 def test_horizon_shorter_than_task_is_an_error():
@@ -133,6 +116,7 @@ def test_horizon_shorter_than_task_is_an_error():
 
 SHARDED = textwrap.dedent(
     """
+    import dataclasses
     import rssm_jax, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import test_simulate as ts
@@ -141,7 +125,14 @@ SHARDED = textwrap.dedent(
     assert len(jax.devices()) == 2, jax.devices()
     robot, inputs = ts._inputs(3, seed=5)
     one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1])
-    two, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()))
+    # The sharded run also takes the reference stop-time path (every grid point in full,
+    # screen=0), so this checks the screened search's parity too (issue 6): both change
+    # nothing but the order of float operations.
+    cfg = ts._cfg(HumanConfig())
+    ref = dataclasses.replace(cfg, stop_time=dataclasses.replace(cfg.stop_time, screen=0))
+    assert cfg.stop_time.screened and not ref.stop_time.screened
+    two, _ = sim.simulate(inputs, robot, ref)
+    assert one.r_stops.sum() > 0, one.r_stops  # the human is met: stop times matter
     # Counts and flags exactly; real metrics to 1e-12: the per-device batch shape changes
     # XLA's vectorisation and so the last bits of float sums (seen: 8e-16).
     for k in ("r_stops", "n_infeasible", "saturations", "done"):
@@ -154,7 +145,7 @@ SHARDED = textwrap.dedent(
 )
 
 
-def test_sharded_and_unsharded_batches_agree():
+def test_sharded_reference_and_unsharded_screened_batches_agree():
     env = dict(os.environ)
     env["XLA_FLAGS"] = (
         env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
