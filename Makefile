@@ -4,7 +4,8 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 # XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
-# (DESIGN.md §9, rssm_jax/_xla.py); set your own XLA_FLAGS to override.
+# (DESIGN.md §9) and one host device per CPU core (rssm_jax/_xla.py); a flag you set in
+# XLA_FLAGS yourself wins.
 
 .PHONY: install test lint bench bench-sim bench-study table1 robustness sweep quick figures wheelhouse clean
 

@@ -9,9 +9,10 @@ on the nominal model tracks the reference of the timing law in force
 simulated seconds; the loop exits once every run is DONE or at ``horizon_s``.
 
 Runs form one batch: every leaf of :class:`RunInputs` has a leading run axis, and the
-batch is placed with a ``NamedSharding`` over ``jax.devices()`` (padded to a multiple of
-the device count), so the same code runs on one CPU, several forced host devices
-(``XLA_FLAGS=--xla_force_host_platform_device_count=N``) or all local GPUs.
+batch is placed with a ``NamedSharding`` over ``jax.devices()`` (at most one per run,
+padded to a multiple of the device count), so the same code runs on all local GPUs or,
+on a CPU, on the one host device per core that ``import rssm_jax`` asks for
+(``rssm_jax._xla``; ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it).
 """
 
 from __future__ import annotations
@@ -239,7 +240,7 @@ def simulate(
 
     inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
     zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
-    the run axis over (default ``jax.devices()``). progress(t_sim, n_done, n_runs) is
+    the run axis over (default ``jax.devices()``, at most one per run). progress(t_sim, n_done, n_runs) is
     called after every chunk. The record (``cfg.record_every`` > 0) is a dict of numpy
     arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with ``cfg.record_plant``
     also plant_q, plant_qd, plant_qdd (executed) and ref_q, ref_qd, ref_qdd (the
@@ -251,7 +252,8 @@ def simulate(
     t_n = float(inputs.path.segment_time[0]) * (inputs.path.waypoints.shape[1] - 1)
     if abs(t_n - cfg.supervisor.t_n) > 1e-9:
         raise ValueError(f"supervisor.t_n = {cfg.supervisor.t_n} s but the tasks last {t_n} s")
-    devices = list(jax.devices()) if devices is None else list(devices)
+    # No more devices than runs: a device of padding only would repeat the last run.
+    devices = list(jax.devices())[:R] if devices is None else list(devices)
     D = len(devices)
     total = math.ceil(R / D) * D
     mesh = Mesh(np.array(devices), ("runs",))
@@ -274,6 +276,10 @@ def simulate(
     # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed leaf
     # in the first carry would make the second call retrace).
     carry = jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), carry)
+    # And every chunk's carry under the one sharding the first was compiled for: over
+    # several devices the chunk's outputs come back with a sharding of another spelling,
+    # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
+    fields, carry = jax.device_put((fields, carry), batched)
     checks_per_chunk = max(1, round(cfg.chunk_s / cfg.check_dt))
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
 
@@ -290,6 +296,7 @@ def simulate(
             cfg,
             checks_per_chunk,
         )
+        carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk
         if cfg.record_every or cfg.record_plant:
             keep = {}
