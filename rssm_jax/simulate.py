@@ -240,11 +240,12 @@ def simulate(
 
     inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
     zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
-    the run axis over (default ``jax.devices()``, at most one per run). progress(t_sim, n_done, n_runs) is
-    called after every chunk. The record (``cfg.record_every`` > 0) is a dict of numpy
-    arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with ``cfg.record_plant``
-    also plant_q, plant_qd, plant_qdd (executed) and ref_q, ref_qd, ref_qdd (the
-    reference) (R, steps, n) at every plant step.
+    the run axis over (default ``jax.devices()``, at most one per run).
+    progress(t_sim, n_done, n_runs) is called after every chunk. The record
+    (``cfg.record_every`` > 0) is a dict of numpy arrays (R, samples, ...): t, gamma,
+    mode, q, tau, ts, radii; with ``cfg.record_plant`` also plant_q, plant_qd, plant_qdd
+    (executed) and ref_q, ref_qd, ref_qdd (the reference) (R, steps, n) at every plant
+    step.
     """
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
