@@ -530,8 +530,10 @@ def _value_and_slope(cfg, model, path, tr, T):
     pieces = _pieces(cfg, model, path, tr, T)
     j = jnp.argmax(pieces)
     if _vectorized(cfg):
-        # On an accelerator the batch is latency-bound here: the tangents of every piece
-        # in the same pass beat a second pass for the active one.
+        # The tangents of every piece in the same pass, not a second pass for the
+        # active one: chosen for accelerators, where this batch was expected to be
+        # latency-bound. Unconfirmed: the one H100 comparison (two hosts) suggests it
+        # costs ~2 ms per 700-lane solve instead (benchmarks/RESULTS.md, issue 6 item 5).
         with iv.outward_rounding(False):
             _, dps = jax.jvp(
                 lambda t: _pieces(cfg, model, path, tr, t), (T,), (jnp.ones_like(T),)
