@@ -528,22 +528,16 @@ def _margin_jvp(cfg, primals, tangents):
 def _value_and_slope(cfg, model, path, tr, T):
     """(m(T) with outward rounding, dm/dT of its active piece) for Newton steps."""
     pieces = _pieces(cfg, model, path, tr, T)
-    j = jnp.argmax(pieces)
-    if _vectorized(cfg):
-        # The tangents of every piece in the same pass, not a second pass for the
-        # active one: chosen for accelerators, where this batch was expected to be
-        # latency-bound. Unconfirmed: the one H100 comparison (two hosts) suggests it
-        # costs ~2 ms per 700-lane solve instead (benchmarks/RESULTS.md, issue 6 item 5).
-        with iv.outward_rounding(False):
-            _, dps = jax.jvp(
-                lambda t: _pieces(cfg, model, path, tr, t), (T,), (jnp.ones_like(T),)
-            )
-        return jnp.max(pieces), dps[j]
+    return jnp.max(pieces), _slope(cfg, model, path, tr, T, jnp.argmax(pieces))
+
+
+def _slope(cfg, model, path, tr, T, j):
+    """d piece_j / dT at T, without outward rounding: one piece's jvp, not K."""
     with iv.outward_rounding(False):
         _, dm = jax.jvp(
             lambda t: _piece_at(cfg, model, path, tr, t, j), (T,), (jnp.ones_like(T),)
         )
-    return jnp.max(pieces), dm
+    return dm
 
 
 def stop_margin(model, path: Path, state: TimingState, T, cfg: StopTimeConfig | None = None):
@@ -598,6 +592,63 @@ def stop_objective(T, ts_prev, cfg: StopTimeConfig):
 # --------------------------------------------------------------------------------------
 
 
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class _Newton:
+    """A bracket under refinement: t_inf (infeasible end), t_fea and m_fea (feasible end
+    and its margin), t (the next point to evaluate), done, n (evaluations spent)."""
+
+    t_inf: jax.Array
+    t_fea: jax.Array
+    m_fea: jax.Array
+    t: jax.Array
+    done: jax.Array
+    n: jax.Array
+
+
+def _inside(t, a, b):
+    return jnp.isfinite(t) & (t > jnp.minimum(a, b)) & (t < jnp.maximum(a, b))
+
+
+def _propose(cfg, d, t_root, a, b):
+    """``tol / 2`` past t_root on the feasible side (direction d) when that lies strictly
+    inside (a, b), else the bisection of (a, b)."""
+    t = t_root + d * (0.5 * cfg.tol)
+    return jnp.where(_inside(t, a, b), t, 0.5 * (a + b))
+
+
+def _newton_start(cfg, t_inf, t_fea, m_inf, m_fea) -> _Newton:
+    """The bracket (t_inf infeasible, t_fea feasible, s) and its first point: the chord in
+    1/T through the ends (m is nearly linear in 1/T)."""
+    d = jnp.sign(t_fea - t_inf)
+    xi, xf = 1.0 / t_inf, 1.0 / t_fea
+    x0 = xi + (xf - xi) * m_inf / (m_inf - m_fea)
+    t0 = _propose(cfg, d, 1.0 / x0, t_inf, t_fea)
+    return _Newton(t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= cfg.tol,
+                   jnp.zeros((), jnp.int32))
+
+
+def _newton_step(cfg, b: _Newton, m, dm) -> _Newton:
+    """One safeguarded Newton step on m = 0 in 1/T from b.t, whose margin (outward
+    rounded) is m and slope dm/dT is dm; a converged bracket is kept as it is."""
+    tol, t = cfg.tol, b.t
+    d = jnp.sign(b.t_fea - b.t_inf)
+    feas = m <= 0.0
+    t_inf = jnp.where(feas, b.t_inf, t)
+    t_fea = jnp.where(feas, t, b.t_fea)
+    m_fea = jnp.where(feas, m, b.m_fea)
+    # Newton on m(1/x) = 0: dm/dx = −T² dm/dT.
+    dx = dm * (-t * t)
+    x_new = 1.0 / t - m / dx
+    t_root = jnp.where((dx != 0) & (x_new > 0), 1.0 / x_new, jnp.nan)
+    t_next = _propose(cfg, d, t_root, t_inf, t_fea)
+    conv = (jnp.abs(t_fea - t_inf) <= tol) | (
+        feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
+    )
+    new = _Newton(t_inf, t_fea, m_fea, t_next, conv, b.n + 1)
+    return jax.tree.map(lambda old, nw: jnp.where(b.done, old, nw), b, new)
+
+
 def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
     """Safeguarded Newton on one bracket (t_inf infeasible, t_fea feasible ends, s).
 
@@ -605,53 +656,17 @@ def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
     are outward rounded (so feasibility is as sound as the grid's); every proposal lies
     strictly inside the current bracket.
     """
-    tol = cfg.tol
-    d = jnp.sign(t_fea - t_inf)  # direction of the feasible side
 
-    def inside(t, a, b):
-        return jnp.isfinite(t) & (t > jnp.minimum(a, b)) & (t < jnp.maximum(a, b))
+    def body(b):
+        return _newton_step(cfg, b, *_value_and_slope(cfg, model, path, tr, b.t))
 
-    def propose(t_root, a, b):
-        t = t_root + d * (0.5 * tol)
-        return jnp.where(inside(t, a, b), t, 0.5 * (a + b))
-
-    # First point: the chord in 1/T through the bracket ends (m is nearly linear in 1/T).
-    xi, xf = 1.0 / t_inf, 1.0 / t_fea
-    x0 = xi + (xf - xi) * m_inf / (m_inf - m_fea)
-    t0 = propose(1.0 / x0, t_inf, t_fea)
-
-    def body(c):
-        t_inf, t_fea, m_fea, t, done, n = c
-        m, dm = _value_and_slope(cfg, model, path, tr, t)
-        feas = m <= 0.0
-        t_inf_n = jnp.where(feas, t_inf, t)
-        t_fea_n = jnp.where(feas, t, t_fea)
-        m_fea_n = jnp.where(feas, m, m_fea)
-        # Newton on m(1/x) = 0: dm/dx = −T² dm/dT.
-        dx = dm * (-t * t)
-        x_new = 1.0 / t - m / dx
-        t_root = jnp.where((dx != 0) & (x_new > 0), 1.0 / x_new, jnp.nan)
-        t_next = propose(t_root, t_inf_n, t_fea_n)
-        conv = (jnp.abs(t_fea_n - t_inf_n) <= tol) | (
-            feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
-        )
-        keep = lambda old, new: jnp.where(done, old, new)
-        return (
-            keep(t_inf, t_inf_n),
-            keep(t_fea, t_fea_n),
-            keep(m_fea, m_fea_n),
-            keep(t, t_next),
-            done | conv,
-            n + jnp.where(done, 0, 1),
-        )
-
-    init = (t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= tol, jnp.zeros((), jnp.int32))
     # A while loop, not a fixed count: a converged bracket changes nothing, and a batch
     # stops as soon as all of its brackets have converged (most do in one step).
-    _, t_fea, m_fea, _, _, n = jax.lax.while_loop(
-        lambda c: ~c[4] & (c[5] < cfg.newton_iters), body, init
+    b = jax.lax.while_loop(
+        lambda b: ~b.done & (b.n < cfg.newton_iters), body,
+        _newton_start(cfg, t_inf, t_fea, m_inf, m_fea),
     )
-    return t_fea, m_fea, n
+    return b.t_fea, b.m_fea, b.n
 
 
 def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=True):
@@ -729,89 +744,189 @@ def _screen_samples(cfg: StopTimeConfig, tr: Transition) -> jax.Array:
     return jnp.clip(peak + offsets, 0, K - 1)
 
 
+# The phases of the screened search's loop (:func:`_solve_screened`).
+_SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON, _DONE = range(6)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class _Search:
+    """The screened search of one lane: phase and it (iterations so far); r, the screen's
+    ratios; i, the grid point under test; found, j, m_j (the first feasible grid point
+    and its margin); m_last, the margin of the last infeasible point tested; m_a, the
+    bracket's infeasible end (or t_wc when none is feasible); m_prev, T_prev's margin
+    (+inf when not needed); newton, the bracket's refinement."""
+
+    phase: jax.Array
+    it: jax.Array
+    r: jax.Array
+    i: jax.Array
+    found: jax.Array
+    j: jax.Array
+    m_j: jax.Array
+    m_last: jax.Array
+    m_a: jax.Array
+    m_prev: jax.Array
+    newton: _Newton
+
+
 def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, ok):
     """:func:`_solve` when one bracket is refined and eq. 9 increases with T (w1 < w0).
 
     Then the optimum over the reference path's candidates depends only on the first
     feasible grid point g_j, the full margins at g_(j-1), g_j and T_prev, and the refined
     bracket (g_(j-1), g_j]: every grid point above g_j has a larger objective, and the
-    lowest sign change is that bracket. So: (a) each grid point is screened by
-    ``cfg.screen`` of its pieces (and the reversal condition), a lower bound on its
-    margin, so a positive screen proves it infeasible (in ``samples`` mode, also by
-    sample 0, which no T changes); (b) the unscreened points are
-    evaluated in full in increasing T until the first feasible one; (c) g_(j-1) (or t_wc
-    when none is feasible) and T_prev in full. The result (ts, margin, feasible) is the
-    reference path's; ``iters`` counts only the bracket refined here.
-    """
-    G, P = cfg.grid, cfg.screen
-    Tg = cfg.grid_points(ts_prev.dtype)
-    margin = functools.partial(_margin, cfg, model, path, tr)
+    lowest sign change is that bracket. T_prev >= g_j cannot win either (its objective
+    w0 T_prev exceeds g_j's by (w0 − w1)(T_prev − g_j)), so its margin is needed only
+    below g_j or when no grid point is feasible.
 
-    # (a) the screen, as one batch of (T, sample) pairs: cfg.screen samples at every grid
-    # point and, in ``samples`` mode, sample 0 once: it is the law's start, the same for
-    # every T (the state at t*, or rest for a ramp), and where it exceeds the limits no T
-    # is feasible.
+    All of it is one ``while_loop`` whose every pass evaluates K (T, sample) ratios and
+    one piece's slope, one compiled copy of the torques for the whole solve, so a vmapped
+    batch runs as many passes as its busiest lane needs (not the sum of each stage's
+    slowest). Its phases, in order, each skipped where not needed:
+
+    * screen: cfg.screen samples at every grid point (and, in ``samples`` mode, sample 0
+      once: the law's start, the same for every T), K pairs per pass; with the reversal
+      condition, a lower bound on every grid point's margin: a positive one proves the
+      point infeasible;
+    * search: the unscreened points in full, in increasing T, until the first feasible;
+    * neighbour: g_(j-1) in full, unless the search tested it (or t_wc when none is
+      feasible, the margin then reported);
+    * T_prev in full (when needed, above);
+    * Newton on (g_(j-1), g_j], as :func:`_refine`.
+
+    The result (ts, margin, feasible) is the reference path's; ``iters`` counts only the
+    bracket refined here.
+    """
+    G, P, K = cfg.grid, cfg.screen, cfg.samples
+    Tg = cfg.grid_points(ts_prev.dtype)
+    dtype = Tg.dtype
+    idx = jnp.arange(G, dtype=jnp.int32)
+    inf = jnp.asarray(jnp.inf, dtype)
+
     xs, ks = jnp.repeat(Tg, P), jnp.tile(_screen_samples(cfg, tr), G)
     if cfg.mode == "samples":
         xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
-    r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]), (xs, ks))
-    lb = jnp.maximum(jnp.max(r[: G * P].reshape(G, P), axis=1) - 1.0, _reversal(tr, Tg * tr.scale))
-    if cfg.mode == "samples":
-        lb = jnp.maximum(lb, r[-1] - 1.0)
-    open_ = lb <= 0.0
-    idx = jnp.arange(G)
+    S = -(-xs.shape[0] // K)  # screen passes
+    xs = jnp.pad(xs, (0, S * K - xs.shape[0]), constant_values=Tg[0]).reshape(S, K)
+    ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
 
-    def next_open(i):
+    def open_points(r):
+        lb = jnp.max(r.reshape(-1)[: G * P].reshape(G, P), axis=1) - 1.0
+        lb = jnp.maximum(lb, _reversal(tr, Tg * tr.scale))
+        if cfg.mode == "samples":
+            lb = jnp.maximum(lb, r.reshape(-1)[G * P] - 1.0)
+        return lb <= 0.0
+
+    def next_open(open_, i):
         return jnp.min(jnp.where(open_ & (idx >= i), idx, G))
 
-    # (b) + (c) in one loop: each pass evaluates in full the lowest open point g_i, and
-    # g_(i-1), T_prev and t_wc beside it (one batch, one compiled copy of the margin);
-    # it runs at least once, so T_prev and t_wc are known even with no open point.
-    def body(c):
-        i, _, _, _ = c
-        ic = jnp.minimum(i, G - 1)
-        m4 = _map(cfg, margin, jnp.stack([Tg[ic], Tg[jnp.maximum(ic - 1, 0)], ts_prev, Tg[-1]]))
-        feas = (m4[0] <= 0.0) & (i < G)
-        return jnp.where(feas, i, next_open(i + 1)), feas, m4, jnp.ones((), bool)
+    def needs(c: _Search, open_):
+        """(5,) whether each phase after the screen still has work."""
+        a = jnp.maximum(c.j - 1, 0)
+        neighbour = jnp.where(c.found, (c.j > 0) & ~open_[a], ~open_[G - 1])
+        prev = ~c.found | (ts_prev < Tg[c.j])
+        newton = c.found & (c.j > 0) & ~c.newton.done & (cfg.newton_iters > 0)
+        return jnp.stack([c.i < G, neighbour, prev, newton, True])
 
-    init = (next_open(0), jnp.zeros((), bool), jnp.full(4, jnp.inf, Tg.dtype), jnp.zeros((), bool))
-    j, found, m4, _ = jax.lax.while_loop(
-        lambda c: ok & (~c[3] | (~c[1] & (c[0] < G))), body, init
-    )
-    found &= ok
-    j = jnp.minimum(j, G - 1)
-    a = jnp.maximum(j - 1, 0)
-    m_j, m_prev = m4[0], m4[2]
-    m_a = jnp.where(found, m4[1], m4[3])  # t_wc's margin is the one reported when none is feasible
-    has = found & (j > 0)
-    # Without a bracket the refinement gets a zero-width one: converged, it keeps no
-    # batched Newton loop going.
-    t_fea = Tg[j]
-    t_inf = jnp.where(has, Tg[a], t_fea)
-    if cfg.newton_iters > 0:
-        t_ref, m_ref, n_ref = _refine(
-            cfg, model, path, tr, t_inf, t_fea, jnp.where(has, m_a, 1.0),
-            jnp.where(has, m_j, -1.0)
+    def advance(c: _Search, open_, after):
+        """c moved to the first phase after ``after`` that has work; Newton is started
+        (from the chord through the bracket's ends) on the way."""
+        a = jnp.maximum(c.j - 1, 0)
+        start = _newton_start(cfg, Tg[a], Tg[c.j], c.m_a, c.m_j)
+        c = dataclasses.replace(
+            c, newton=jax.tree.map(lambda s, n: jnp.where(c.phase < _NEWTON, s, n), start,
+                                   c.newton)
         )
-    else:
-        t_ref, m_ref, n_ref = t_fea, m_j, jnp.zeros((), jnp.int32)
-    t_ref = jnp.where(has, t_ref, t_fea)
-    m_ref = jnp.where(has, m_ref, m_j)
+        todo = needs(c, open_) & (jnp.arange(_SEARCH, _DONE + 1) > after)
+        return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
 
+    def point(c: _Search):
+        a = jnp.maximum(c.j - 1, 0)
+        x = jnp.select(
+            [c.phase == _SEARCH, c.phase == _NEIGHBOUR, c.phase == _PREV, c.phase == _NEWTON],
+            [Tg[jnp.minimum(c.i, G - 1)], jnp.where(c.found, Tg[a], Tg[-1]), ts_prev,
+             c.newton.t],
+            Tg[-1],
+        )
+        screening = c.phase == _SCREEN
+        s = jnp.minimum(c.it, S - 1)
+        return (jnp.where(screening, xs[s], x), jnp.where(screening, ks[s], jnp.arange(K)), x)
+
+    def body(c: _Search):
+        xb, kb, x = point(c)
+        r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]),
+                 (xb, kb))
+        pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
+        m = jnp.max(pieces)
+        dm = _slope(cfg, model, path, tr, x, jnp.argmax(pieces))
+        ph = c.phase
+
+        # screen
+        rs = jnp.where(ph == _SCREEN, c.r.at[jnp.minimum(c.it, S - 1)].set(r), c.r)
+        open_ = open_points(rs)
+        # search
+        feas = (ph == _SEARCH) & (m <= 0.0)
+        tested = (ph == _SEARCH) & ~feas
+        i = jnp.where(ph == _SCREEN, next_open(open_, 0),
+                      jnp.where(tested, next_open(open_, c.i + 1), c.i))
+        c = dataclasses.replace(
+            c,
+            it=c.it + 1,
+            r=rs,
+            i=i,
+            found=c.found | feas,
+            j=jnp.where(feas, c.i, c.j),
+            m_j=jnp.where(feas, m, c.m_j),
+            m_last=jnp.where(tested, m, c.m_last),
+            m_a=jnp.where(ph == _NEIGHBOUR, m, c.m_a),
+            m_prev=jnp.where(ph == _PREV, m, c.m_prev),
+            newton=jax.tree.map(
+                lambda a, b: jnp.where(ph == _NEWTON, a, b),
+                _newton_step(cfg, c.newton, m, dm), c.newton,
+            ),
+        )
+        # The search's last tested point is g_(j-1) (or t_wc) when it was open.
+        done_search = (ph == _SEARCH) & (c.found | (c.i >= G))
+        c = dataclasses.replace(c, m_a=jnp.where(done_search, c.m_last, c.m_a))
+        stay = jnp.select(
+            [ph == _SCREEN, ph == _SEARCH, ph == _NEWTON, ph == _DONE],
+            [c.it < S, ~done_search, ~c.newton.done & (c.newton.n < cfg.newton_iters), True],
+            False,
+        )
+        moved = advance(c, open_, ph)
+        return jax.tree.map(lambda a, b: jnp.where(stay, a, b), c, moved)
+
+    z = jnp.zeros((), jnp.int32)
+    f = jnp.zeros((), bool)
+    init = _Search(
+        phase=jnp.where(ok, _SCREEN, _DONE).astype(jnp.int32), it=z,
+        r=jnp.zeros((S, K), dtype), i=jnp.asarray(G, jnp.int32), found=f,
+        j=jnp.asarray(G - 1, jnp.int32), m_j=inf, m_last=inf, m_a=inf, m_prev=inf,
+        newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
+    )
+    c = jax.lax.while_loop(lambda c: c.phase != _DONE, body, init)
+
+    found = c.found & ok
+    j = c.j
+    has = found & (j > 0)
+    t_fea = Tg[j]
+    t_ref = jnp.where(has, c.newton.t_fea, t_fea)
+    m_ref = jnp.where(has, c.newton.m_fea, c.m_j)
     # eq. 9 over the candidates, in the reference path's order (ties resolve alike).
     cand_t = jnp.stack([t_ref, t_fea, ts_prev])
-    cand_m = jnp.stack([m_ref, m_j, m_prev])
-    cand_f = jnp.stack([has, found, m_prev <= 0.0])
+    cand_m = jnp.stack([m_ref, c.m_j, c.m_prev])
+    cand_f = jnp.stack([has, found, c.m_prev <= 0.0])
     obj = jnp.where(cand_f, stop_objective(cand_t, ts_prev, cfg), jnp.inf)
     best = jnp.argmin(obj)
     any_f = jnp.any(cand_f)
     ts = jnp.where(any_f, cand_t[best], cfg.t_wc)
-    m = jnp.where(any_f, cand_m[best], m_a)
+    m = jnp.where(any_f, cand_m[best], c.m_a)
     return StopTimeResult(
         ts=jnp.where(ok, ts, cfg.t_wc) * tr.scale,
         margin=jnp.where(ok, m, jnp.inf),
         feasible=ok & any_f,
-        iters=jnp.where(ok & has, n_ref, 0).astype(jnp.int32),
+        iters=jnp.where(ok & has, c.newton.n, 0).astype(jnp.int32),
     )
 
 
