@@ -1,5 +1,5 @@
 """``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N]
-[--device cpu|gpu]``.
+[--slots N] [--device cpu|gpu]``.
 
 Compiled chunks are kept in XLA's persistent cache (``RSSM_JAX_CACHE``, default
 ``~/.cache/rssm_jax/xla``; empty: off), so rerunning or resuming a config compiles less.
@@ -33,6 +33,13 @@ def main(argv=None) -> int:
             default=None,
             help="override study.chunk_runs (runs per resumable chunk; 0: one batch)",
         )
+        p.add_argument(
+            "--slots",
+            type=int,
+            default=None,
+            help="override study.slots (lanes simulated at once; 0: all on a GPU, 16 per "
+            "device on a CPU)",
+        )
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
@@ -47,6 +54,8 @@ def main(argv=None) -> int:
             cfg = cfg.replace("study", runs=args.runs)
         if args.chunk_runs is not None:
             cfg = cfg.replace("study", chunk_runs=args.chunk_runs)
+        if args.slots is not None:
+            cfg = cfg.replace("study", slots=args.slots)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

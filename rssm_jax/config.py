@@ -47,6 +47,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "horizon_s": (60.0, _num(0.0, 3600.0, lo_open=True)),
         "planning": ("ia_rnea", dict(kind="choice", choices=("ia_rnea", "nominal"))),
         "chunk_runs": (0, _num(0, 100_000, integer=True)),
+        "slots": (0, _num(0, 100_000, integer=True)),
     },
     "task": {
         "waypoints": (5, _num(1, 50, integer=True)),

@@ -34,7 +34,7 @@ from rssm_jax.robot import RobotModel, Uncertainty, panda, param_box, sample_par
 from rssm_jax.stoptime import StopTimeConfig
 from rssm_jax.trajectory import Path, joint_state, random_task
 
-__all__ = ["SimConfig", "RunInputs", "RunMetrics", "simulate", "example_inputs"]
+__all__ = ["SimConfig", "RunInputs", "RunMetrics", "default_slots", "simulate", "example_inputs"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,6 +151,8 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
             sfcfg,
         )
 
+        live = sup.mode != supervisor.DONE
+
         def plant_step(c2, j):
             data, acc = c2
             tj = (k * P + j) * dt
@@ -162,7 +164,7 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
             hum = human_capsules(cfg.human, tj, inputs.phase)
             clear = jnp.min(safety.clearance(nominal, sfcfg, data.qpos, r_v, hum))
             moving = tm.gamma_dot > 0
-            acc = _Acc(
+            new = _Acc(
                 max_ratio=jnp.maximum(acc.max_ratio, jnp.abs(demand) / nominal.tau_max),
                 saturations=acc.saturations
                 + jnp.any(jnp.abs(demand) > nominal.tau_max).astype(jnp.int32),
@@ -171,6 +173,9 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
                     moving, jnp.minimum(acc.min_clearance, clear), acc.min_clearance
                 ),
             )
+            # A run's metrics end with its task, so that they do not depend on how long
+            # the other runs of its batch take.
+            acc = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, acc)
             q0, qd0 = data.qpos, data.qvel
             data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
             # The executed state of this step and the acceleration MJX integrated it with,
@@ -201,9 +206,11 @@ def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: S
 
 @functools.partial(jax.jit, static_argnames=("cfg", "checks"))
 def _run_chunk(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
-    """``checks`` supervisor periods of every run from check k0 (one compile per config)."""
-    ks = k0 + jnp.arange(checks)
-    return jax.vmap(lambda c, f, i: _chunk(c, ks, i, f, nominal, pl, cfg))(carry, fields, inputs)
+    """``checks`` supervisor periods of every lane, lane l from its own check k0[l] (one
+    compile per config and batch size)."""
+    return jax.vmap(
+        lambda c, f, i, k: _chunk(c, k + jnp.arange(checks), i, f, nominal, pl, cfg)
+    )(carry, fields, inputs, k0)
 
 
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
@@ -222,11 +229,19 @@ def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
     )
 
 
-def _pad(x, total):
-    pad = total - x.shape[0]
-    if pad == 0:
-        return x
-    return jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)], axis=0)
+_lane_metrics = jax.jit(jax.vmap(_metrics))
+
+
+def default_slots(lanes: int, devices=None) -> int:
+    """The batch :func:`simulate` streams ``lanes`` runs through by default: all of them
+    on accelerators (a check costs about the same for 100 lanes as for 700 there), 16
+    per device on a CPU, where a check costs in proportion to the lanes, finished or not,
+    and a vmapped solve waits for the slowest lane of its device's batch (measured on 2
+    cores: 0.75 ms per lane and check at 7 lanes per device against 1.57 ms at 35)."""
+    devices = list(jax.devices()) if devices is None else list(devices)
+    if devices[0].platform != "cpu":
+        return lanes
+    return min(lanes, 16 * len(devices))
 
 
 def simulate(
@@ -235,17 +250,29 @@ def simulate(
     cfg: SimConfig | None = None,
     devices=None,
     progress: Callable[[float, int, int], None] | None = None,
+    slots: int | None = None,
+    on_done: Callable[[np.ndarray, RunMetrics], None] | None = None,
 ):
     """Simulates a batch of runs; returns (RunMetrics batched over runs, record or None).
 
     inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
     zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
     the run axis over (default ``jax.devices()``, at most one per run).
-    progress(t_sim, n_done, n_runs) is called after every chunk. The record
-    (``cfg.record_every`` > 0) is a dict of numpy arrays (R, samples, ...): t, gamma,
-    mode, q, tau, ts, radii; with ``cfg.record_plant`` also plant_q, plant_qd, plant_qdd
-    (executed) and ref_q, ref_qd, ref_qdd (the reference) (R, steps, n) at every plant
-    step.
+
+    slots: how many runs are simulated at once (default :func:`default_slots`, or all of
+    them when recording). With
+    fewer slots than runs the runs stream through them: a run that is done (or at the
+    horizon) at a chunk's end hands its slot to the next run, which starts its own clock
+    at 0, so no slot keeps simulating a finished run while others wait. A run's metrics
+    are the same in any batch (lanes are independent and stop accumulating when done).
+
+    progress(t_sim, n_done, n_runs) is called after every chunk (t_sim: simulated s of
+    the batch's clock); on_done(runs, metrics) with the runs (int array) that finished
+    in it and their RunMetrics (numpy). The record (``cfg.record_every`` > 0) is a dict
+    of numpy arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with
+    ``cfg.record_plant`` also plant_q, plant_qd, plant_qdd (executed) and ref_q, ref_qd,
+    ref_qdd (the reference) (R, steps, n) at every plant step; it needs every run in one
+    batch (slots >= R).
     """
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
@@ -253,17 +280,26 @@ def simulate(
     t_n = float(inputs.path.segment_time[0]) * (inputs.path.waypoints.shape[1] - 1)
     if abs(t_n - cfg.supervisor.t_n) > 1e-9:
         raise ValueError(f"supervisor.t_n = {cfg.supervisor.t_n} s but the tasks last {t_n} s")
-    # No more devices than runs: a device of padding only would repeat the last run.
-    devices = list(jax.devices())[:R] if devices is None else list(devices)
+    recording = bool(cfg.record_every or cfg.record_plant)
+    S = (R if recording else default_slots(R, devices)) if slots is None else int(slots)
+    if S < 1:
+        raise ValueError(f"slots = {slots!r}: need >= 1")
+    S = min(S, R)
+    if recording and S < R:
+        raise ValueError(f"slots = {S} < {R} runs: a record needs every run in one batch")
+    # No more devices than slots: a device of padding only would repeat the last run.
+    devices = list(jax.devices())[:S] if devices is None else list(devices)
     D = len(devices)
-    total = math.ceil(R / D) * D
+    total = math.ceil(S / D) * D
     mesh = Mesh(np.array(devices), ("runs",))
     batched = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
-    inputs = jax.tree.map(lambda x: jax.device_put(_pad(jnp.asarray(x), total), batched), inputs)
+    inputs = jax.tree.map(jnp.asarray, inputs)
     # mjx.put_model commits the model to the default device: replicate it over the mesh.
     pl = jax.device_put(plant_mod.make_plant(nominal, cfg.plant), replicated)
     nominal = jax.device_put(nominal, replicated)
+    checks_per_chunk = max(1, round(cfg.chunk_s / cfg.check_dt))
+    n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
 
     def init(inp):
         fields = plant_mod.run_fields(pl, inp.true)
@@ -273,7 +309,25 @@ def simulate(
         acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf))
         return fields, (data, sup, acc)
 
-    fields, carry = jax.jit(jax.vmap(init))(inputs)
+    @jax.jit
+    def refill(fields, carry, inp, new_inp, fresh, idle):
+        """Slots with ``fresh`` start new_inp's runs from rest; ``idle`` slots are parked
+        DONE (they keep no search looping)."""
+        f2, c2 = jax.vmap(init)(new_inp)
+        pick = lambda a, b: jax.vmap(jnp.where)(fresh, a, b)
+        fields, carry, inp = jax.tree.map(pick, (f2, c2, new_inp), (fields, carry, inp))
+        sup = carry[1]
+        sup = dataclasses.replace(sup, mode=jnp.where(idle, supervisor.DONE, sup.mode))
+        return fields, (carry[0], sup, carry[2]), inp
+
+    def lanes(run_of_slot):
+        """The inputs of each slot's run (idle slots repeat the last run)."""
+        src = np.where(run_of_slot >= 0, run_of_slot, R - 1)
+        return jax.tree.map(lambda x: jax.device_put(x[src], batched), inputs)
+
+    run_of_slot = np.concatenate([np.arange(S), np.full(total - S, -1)])
+    slot_inputs = lanes(run_of_slot)
+    fields, carry = jax.jit(jax.vmap(init))(slot_inputs)
     # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed leaf
     # in the first carry would make the second call retrace).
     carry = jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), carry)
@@ -281,17 +335,21 @@ def simulate(
     # several devices the chunk's outputs come back with a sharding of another spelling,
     # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
     fields, carry = jax.device_put((fields, carry), batched)
-    checks_per_chunk = max(1, round(cfg.chunk_s / cfg.check_dt))
-    n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
-
+    if total > S:  # padding slots: parked
+        idle = jax.device_put(jnp.asarray(run_of_slot < 0), batched)
+        fields, carry, slot_inputs = refill(fields, carry, slot_inputs, slot_inputs,
+                                            jnp.zeros_like(idle), idle)
+    k_run = np.zeros(total, np.int64)  # each slot's run's clock, in checks
+    next_run = S
+    results: list = [None] * R
     records = []
     k0 = 0
-    while k0 < n_checks:
+    while True:
         carry, rec = _run_chunk(
             carry,
             fields,
-            inputs,
-            jax.device_put(jnp.int32(k0), replicated),
+            slot_inputs,
+            jax.device_put(jnp.asarray(k_run, jnp.int32), batched),
             nominal,
             pl,
             cfg,
@@ -299,7 +357,8 @@ def simulate(
         )
         carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk
-        if cfg.record_every or cfg.record_plant:
+        k_run += checks_per_chunk
+        if recording:
             keep = {}
             for key, x in rec.items():
                 x = np.asarray(x)[:R]
@@ -308,13 +367,39 @@ def simulate(
                 elif cfg.record_every:
                     keep[key] = x[:, :: cfg.record_every]
             records.append(keep)
-        n_done = int(jnp.sum(carry[1].mode[:R] == supervisor.DONE))
+        mode = np.asarray(carry[1].mode)
+        over = (run_of_slot >= 0) & ((mode == supervisor.DONE) | (k_run >= n_checks))
+        if over.any():
+            m = jax.tree.map(np.asarray, _lane_metrics(carry[1], carry[2]))
+            done_slots = np.flatnonzero(over)
+            for sl in done_slots:
+                results[run_of_slot[sl]] = jax.tree.map(lambda x, sl=sl: x[sl], m)
+            if on_done is not None:
+                on_done(run_of_slot[done_slots].copy(),
+                        jax.tree.map(lambda x, d=done_slots: x[d], m))
+            fresh = np.zeros(total, bool)
+            for sl in done_slots:
+                if next_run < R:
+                    run_of_slot[sl], fresh[sl] = next_run, True
+                    next_run += 1
+                else:
+                    run_of_slot[sl] = -1
+            k_run[fresh] = 0
+            # Fresh runs start; slots left without one that are not DONE (at the horizon)
+            # are parked, unless nothing is left to simulate.
+            park = over & (run_of_slot < 0) & (mode != supervisor.DONE)
+            if run_of_slot.max() >= 0 and (fresh.any() or park.any()):
+                fields, carry, slot_inputs = refill(
+                    fields, carry, slot_inputs, lanes(run_of_slot),
+                    jax.device_put(jnp.asarray(fresh), batched),
+                    jax.device_put(jnp.asarray(run_of_slot < 0), batched),
+                )
+        n_done = sum(r is not None for r in results)
         if progress is not None:
             progress(k0 * cfg.check_dt, n_done, R)
         if n_done == R:
             break
-    metrics = jax.vmap(_metrics)(carry[1], carry[2])
-    metrics = jax.tree.map(lambda x: np.asarray(x)[:R], metrics)
+    metrics = jax.tree.map(lambda *x: np.stack(x), *results)
     record = None
     if records:
         record = {k: np.concatenate([r[k] for r in records], axis=1) for k in records[0]}

@@ -4,9 +4,13 @@ Layout of ``out_dir`` (default ``results/<study.name>``):
 
 ``chunks/chunk_0000.json``, ``chunk_0001.json``, ... (one per chunk)
     the per-run metrics of one chunk of runs (``study.chunk_runs`` runs, 0: all, under
-    every payload bound: the chunk's runs × bounds are one simulated batch), written
-    atomically (temp file + rename) with the config hash; a restarted study skips the
-    chunks already there for the same hash, so nothing computed is lost to a crash.
+    every payload bound: the chunk's runs × bounds are one simulated batch, streamed
+    through ``study.slots`` lanes), written atomically (temp file + rename) with the
+    config hash; a restarted study skips the chunks already there for the same hash.
+``chunks/chunk_0000.partial.json``
+    while a chunk runs, the rows of its runs done so far (rewritten atomically as runs
+    finish); a restarted chunk simulates only the others, so nothing computed is lost to
+    a crash.
 ``runs.csv``, ``summary.csv``, ``table1.md``, ``table1.tex``, ``provenance.json``
     written (atomically) once every chunk is done.
 
@@ -232,8 +236,20 @@ def run_study(
                 continue
         todo.append((path, runs))
     bar = _bar(progress, len(todo) * simcfg.horizon_s)
+    slots = cfg["study"]["slots"] or None
     for path, runs in todo:
+        n = len(runs)
+        partial = path[: -len(".json")] + ".partial.json"
+        kept: dict[int, dict] = {}  # lane (bound-major, as _batch) -> its row
+        if os.path.exists(partial):
+            with open(partial) as fh:
+                saved = json.load(fh)
+            if saved.get("config_sha256") == digest:
+                kept = {int(k): v for k, v in saved["rows"].items()}
+                say(f"runs {runs.start}-{runs.stop - 1}: {len(kept)} lanes resumed from {partial}")
+        lanes = np.array([i for i in range(n * len(bounds)) if i not in kept], dtype=int)
         inputs = _batch(cfg, robot, paths, keys, slice(runs.start, runs.stop))
+        inputs = jax.tree.map(lambda x, lanes=lanes: x[lanes], inputs)
         tc = time.perf_counter()
         seen = [0.0]
 
@@ -249,11 +265,21 @@ def run_study(
                 bar.set_postfix_str(f"{n_done}/{n} runs done")
             seen[0] = t_sim
 
-        m, _ = sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick)
+        def finished(idx, m, runs=runs, n=n, lanes=lanes, kept=kept, partial=partial):
+            for k, lane in enumerate(lanes[idx]):
+                one = jax.tree.map(lambda x, k=k: x[k : k + 1], m)
+                kept[int(lane)] = _metrics_rows(one, bounds[lane // n], [runs[lane % n]])[0]
+            _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
+
+        if lanes.size:
+            sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick, slots=slots,
+                         on_done=finished)
         if bar is not None:  # the loop exits once every run is done: skip the rest
             bar.update(simcfg.horizon_s - seen[0])
-        new = batch_rows(m, bounds, runs)
+        new = [kept[i] for i in range(n * len(bounds))]
         _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
+        if os.path.exists(partial):
+            os.remove(partial)
         say(f"runs {runs.start}-{runs.stop - 1}: {path} ({time.perf_counter() - tc:.0f} s)")
         rows += new
     if bar is not None:

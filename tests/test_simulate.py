@@ -1,5 +1,5 @@
-"""The MJX closed loop: tracking, stops near a parked human, determinism, sharding and the
-screened stop-time search against the reference."""
+"""The MJX closed loop: tracking, stops near a parked human, determinism, sharding, runs
+streamed through fewer slots, and the screened stop-time search against the reference."""
 
 import os
 import subprocess
@@ -124,10 +124,13 @@ SHARDED = textwrap.dedent(
     from rssm_jax.human import HumanConfig
     assert len(jax.devices()) == 2, jax.devices()
     robot, inputs = ts._inputs(3, seed=5)
-    one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1])
-    # The sharded run also takes the reference stop-time path (every grid point in full,
-    # screen=0), so this checks the screened search's parity too (issue 6): both change
-    # nothing but the order of float operations.
+    # The 3 runs stream through 2 slots on one device (the third starts when a slot is
+    # free, on its own clock) ...
+    one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1],
+                          slots=2)
+    # ... and run at once on two devices with the reference stop-time path (every grid
+    # point in full, screen=0), so this checks the screened search's parity too (issue
+    # 6): all of it changes nothing but the order of float operations.
     cfg = ts._cfg(HumanConfig())
     ref = dataclasses.replace(cfg, stop_time=dataclasses.replace(cfg.stop_time, screen=0))
     assert cfg.stop_time.screened and not ref.stop_time.screened
@@ -145,7 +148,7 @@ SHARDED = textwrap.dedent(
 )
 
 
-def test_sharded_reference_and_unsharded_screened_batches_agree():
+def test_sharded_reference_and_streamed_screened_batches_agree():
     env = dict(os.environ)
     env["XLA_FLAGS"] = (
         env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"

@@ -1,5 +1,6 @@
 """A study run end to end on the CPU, and its resumption after an interruption."""
 
+import json
 import os
 
 import pandas as pd
@@ -9,7 +10,10 @@ from rssm_jax.study import run_study
 
 
 def test_quick_study_resumes_to_the_same_results(tmp_path):
-    cfg = load_config("configs/quick.toml").replace("study", chunk_runs=1, payload_bounds=[0.5])
+    # Both runs in one chunk, streamed through one slot: run 1 starts when run 0 is done.
+    cfg = load_config("configs/quick.toml").replace(
+        "study", chunk_runs=2, slots=1, payload_bounds=[0.5]
+    )
     out = str(tmp_path / "quick")
     prov = run_study(cfg, out)
     first = pd.read_csv(os.path.join(out, "runs.csv"))
@@ -24,11 +28,18 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     ):
         assert os.path.getsize(os.path.join(out, name)) > 0
     assert prov["config_sha256"] == cfg.digest() and prov["XLA_FLAGS"] is not None
-    # An interruption after the first chunk: the second chunk and the artefacts are gone.
-    os.remove(os.path.join(out, "chunks", "chunk_0001.json"))
+    # An interruption while the chunk ran, after run 0 was done: the chunk's partial file
+    # holds run 0's row; the chunk file and the artefacts are gone.
+    chunk = os.path.join(out, "chunks", "chunk_0000.json")
+    with open(chunk) as fh:
+        saved = json.load(fh)
+    assert not os.path.exists(chunk.replace(".json", ".partial.json"))
+    with open(chunk.replace(".json", ".partial.json"), "w") as fh:
+        json.dump(dict(config_sha256=saved["config_sha256"], rows={"0": saved["rows"][0]}), fh)
+    os.remove(chunk)
     os.remove(os.path.join(out, "runs.csv"))
     lines = []
     run_study(cfg, out, progress=lines.append)
-    assert any("resumed" in line for line in lines)
+    assert any("1 lanes resumed" in line for line in lines), lines
     again = pd.read_csv(os.path.join(out, "runs.csv"))
     pd.testing.assert_frame_equal(first, again)
