@@ -234,14 +234,14 @@ _lane_metrics = jax.jit(jax.vmap(_metrics))
 
 def default_slots(lanes: int, devices=None) -> int:
     """The batch :func:`simulate` streams ``lanes`` runs through by default: all of them
-    on accelerators (a check costs about the same for 100 lanes as for 700 there), 16
-    per device on a CPU, where a check costs in proportion to the lanes, finished or not,
-    and a vmapped solve waits for the slowest lane of its device's batch (measured on 2
-    cores: 0.75 ms per lane and check at 7 lanes per device against 1.57 ms at 35)."""
+    on accelerators (a check costs about the same for 100 lanes as for 700 there), 8
+    per device on a CPU, where a check costs in proportion to the lanes, finished or not:
+    the batched solve took 1.08 ms per lane at 8 lanes per device, 2.32 ms at 16 and
+    2.97 ms at 32 (2-core Xeon, one device; XLA vectorises 8 float64 lanes at once)."""
     devices = list(jax.devices()) if devices is None else list(devices)
     if devices[0].platform != "cpu":
         return lanes
-    return min(lanes, 16 * len(devices))
+    return min(lanes, 8 * len(devices))
 
 
 def simulate(

@@ -785,10 +785,10 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     batch runs as many passes as its busiest lane needs (not the sum of each stage's
     slowest). Its phases, in order, each skipped where not needed:
 
-    * screen: cfg.screen samples at every grid point (and, in ``samples`` mode, sample 0
-      once: the law's start, the same for every T), K pairs per pass; with the reversal
-      condition, a lower bound on every grid point's margin: a positive one proves the
-      point infeasible;
+    * screen: cfg.screen samples at every grid point below t_wc (and, in ``samples``
+      mode, sample 0 once: the law's start, the same for every T), K pairs per pass
+      (2 passes with the defaults); with the reversal condition, a lower bound on every
+      grid point's margin: a positive one proves the point infeasible;
     * search: the unscreened points in full, in increasing T, until the first feasible;
     * neighbour: g_(j-1) in full, unless the search tested it (or t_wc when none is
       feasible, the margin then reported);
@@ -804,7 +804,9 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     idx = jnp.arange(G, dtype=jnp.int32)
     inf = jnp.asarray(jnp.inf, dtype)
 
-    xs, ks = jnp.repeat(Tg, P), jnp.tile(_screen_samples(cfg, tr), G)
+    # t_wc is not screened: the search reaches it only when no lower point is feasible,
+    # and then its full margin is the one reported anyway.
+    xs, ks = jnp.repeat(Tg[:-1], P), jnp.tile(_screen_samples(cfg, tr), G - 1)
     if cfg.mode == "samples":
         xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
     S = -(-xs.shape[0] // K)  # screen passes
@@ -812,10 +814,11 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
 
     def open_points(r):
-        lb = jnp.max(r.reshape(-1)[: G * P].reshape(G, P), axis=1) - 1.0
-        lb = jnp.maximum(lb, _reversal(tr, Tg * tr.scale))
+        n = (G - 1) * P
+        lb = jnp.max(r.reshape(-1)[:n].reshape(G - 1, P), axis=1) - 1.0
+        lb = jnp.maximum(jnp.append(lb, -1.0), _reversal(tr, Tg * tr.scale))
         if cfg.mode == "samples":
-            lb = jnp.maximum(lb, r.reshape(-1)[G * P] - 1.0)
+            lb = jnp.maximum(lb, r.reshape(-1)[n] - 1.0)
         return lb <= 0.0
 
     def next_open(open_, i):
