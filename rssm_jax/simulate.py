@@ -294,7 +294,7 @@ def simulate(
     mesh = Mesh(np.array(devices), ("runs",))
     batched = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
-    inputs = jax.tree.map(jnp.asarray, inputs)
+    host_inputs = jax.tree.map(np.asarray, inputs)
     # mjx.put_model commits the model to the default device: replicate it over the mesh.
     pl = jax.device_put(plant_mod.make_plant(nominal, cfg.plant), replicated)
     nominal = jax.device_put(nominal, replicated)
@@ -307,7 +307,10 @@ def simulate(
         sup = supervisor.init_state(cfg.safety.n_zones, cfg.stop_time.t_wc)
         n = nominal.n
         acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf))
-        return fields, (data, sup, acc)
+        # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed
+        # leaf in the first carry would make the second call retrace).
+        strong = lambda x: jax.lax.convert_element_type(x, x.dtype)
+        return fields, jax.tree.map(strong, (data, sup, acc))
 
     @jax.jit
     def refill(fields, carry, inp, new_inp, fresh, idle):
@@ -321,17 +324,15 @@ def simulate(
         return fields, (carry[0], sup, carry[2]), inp
 
     def lanes(run_of_slot):
-        """The inputs of each slot's run (idle slots repeat the last run)."""
+        """The inputs of each slot's run (idle slots repeat the last run), gathered on
+        the host (as device ops, each would compile on first use)."""
         src = np.where(run_of_slot >= 0, run_of_slot, R - 1)
-        return jax.tree.map(lambda x: jax.device_put(x[src], batched), inputs)
+        return jax.tree.map(lambda x: jax.device_put(x[src], batched), host_inputs)
 
     run_of_slot = np.concatenate([np.arange(S), np.full(total - S, -1)])
     slot_inputs = lanes(run_of_slot)
     fields, carry = jax.jit(jax.vmap(init))(slot_inputs)
-    # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed leaf
-    # in the first carry would make the second call retrace).
-    carry = jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), carry)
-    # And every chunk's carry under the one sharding the first was compiled for: over
+    # Every chunk's carry under the one sharding the first was compiled for: over
     # several devices the chunk's outputs come back with a sharding of another spelling,
     # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
     fields, carry = jax.device_put((fields, carry), batched)

@@ -102,36 +102,47 @@ def git_commit() -> str:
 _TASK_REDRAWS = 8
 
 
+def _host():
+    """The study's set-up (the robot, its boxes, the per-run draws: a few hundred small
+    eager ops) runs on the CPU, where each op compiles in milliseconds; on a GPU each took
+    ~0.1 s (~11 s of Table 1's wall on an H100). The jitted task sampler and the
+    simulation still run on the default device. A no-op on a CPU-only machine."""
+    return jax.default_device(jax.devices("cpu")[0])
+
+
 def _tasks(cfg: StudyConfig, robot, runs: int):
     """Paths (runs,) drawn under the widest box, identical for every payload bound."""
-    widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
-    keys = jax.vmap(lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r))(
-        jnp.arange(runs)
-    )
+    with _host():
+        widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
+        keys = jax.vmap(
+            lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r)
+        )(jnp.arange(runs))
     draw_fn = jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))
-    draw = draw_fn(keys)
+    draw = jax.tree.map(np.asarray, draw_fn(keys))
     # A run whose candidates all fail draws again from keys of its own (fold_in(k, 100 + a)),
     # so every other run keeps its task and the result stays a function of the seed.
     for attempt in range(_TASK_REDRAWS):
-        bad = ~np.asarray(draw.valid)
+        bad = ~draw.valid
         if not bad.any():
             break
-        again = draw_fn(jax.vmap(lambda k, a=attempt: jax.random.fold_in(k, 100 + a))(keys))
+        with _host():
+            again_keys = jax.vmap(lambda k, a=attempt: jax.random.fold_in(k, 100 + a))(keys)
+        again = jax.tree.map(np.asarray, draw_fn(again_keys))
         draw = jax.tree.map(
-            lambda new, old, bad=bad: jnp.where(
-                jnp.asarray(bad).reshape((-1,) + (1,) * (old.ndim - 1)), new, old
-            ),
+            lambda new, old, bad=bad: np.where(bad.reshape((-1,) + (1,) * (old.ndim - 1)),
+                                               new, old),
             again,
             draw,
         )
-    bad = np.flatnonzero(~np.asarray(draw.valid))
+    bad = np.flatnonzero(~draw.valid)
     if bad.size:
         raise ConfigError(
             f"task: no valid task for runs {bad[:10].tolist()} after {_TASK_REDRAWS} redraws "
             "(velocity/torque limits under the widest box); lower study.payload_bounds or "
             "the uncertainty"
         )
-    return draw.path, keys
+    with _host():
+        return jax.tree.map(jnp.asarray, draw.path), keys
 
 
 def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
@@ -152,14 +163,16 @@ def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
 def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
     """One simulated batch: the runs under every payload bound (bound-major)."""
     bounds = cfg["study"]["payload_bounds"]
-    parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
-    return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    with _host():
+        parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
+        return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
 
 
 def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
     """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
     bound-major), as :func:`run_study` simulates them; for benchmarks."""
-    robot = panda() if robot is None else robot
+    with _host():
+        robot = panda() if robot is None else robot
     R = cfg["study"]["runs"]
     paths, keys = _tasks(cfg, robot, R)
     return _batch(cfg, robot, paths, keys, slice(0, R))
@@ -216,7 +229,8 @@ def run_study(
     chunk_dir = os.path.join(out_dir, "chunks")
     digest = cfg.digest()
     t0 = time.perf_counter()
-    robot = panda()
+    with _host():
+        robot = panda()
     R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
     per = cfg["study"]["chunk_runs"] or R
@@ -411,18 +425,21 @@ def run_robustness(
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     t0 = time.perf_counter()
-    robot = panda()
+    with _host():
+        robot = panda()
     R = cfg["study"]["runs"]
     bound = max(cfg["study"]["payload_bounds"])
-    box = param_box(robot, cfg.uncertainty(bound))
     paths, keys = _tasks(cfg, robot, R)
-    sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
-    sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
+    with _host():
+        box = param_box(robot, cfg.uncertainty(bound))
+        sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
+        sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
     ratios_fn = jax.jit(max_torque_ratios)
     rows = []
     for case in ("ia_rnea", "nominal"):
         c = cfg.replace("study", planning=case)
-        inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
+        with _host():
+            inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
         simcfg = dataclasses.replace(c.sim(), record_plant=True)
         m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
         say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
