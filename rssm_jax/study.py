@@ -102,21 +102,12 @@ def git_commit() -> str:
 _TASK_REDRAWS = 8
 
 
-def _host():
-    """The study's set-up (the robot, its boxes, the per-run draws: a few hundred small
-    eager ops) runs on the CPU, where each op compiles in milliseconds; on a GPU each took
-    ~0.1 s (~11 s of Table 1's wall on an H100). The jitted task sampler and the
-    simulation still run on the default device. A no-op on a CPU-only machine."""
-    return jax.default_device(jax.devices("cpu")[0])
-
-
 def _tasks(cfg: StudyConfig, robot, runs: int):
     """Paths (runs,) drawn under the widest box, identical for every payload bound."""
-    with _host():
-        widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
-        keys = jax.vmap(
-            lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r)
-        )(jnp.arange(runs))
+    widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
+    keys = jax.vmap(lambda r: jax.random.fold_in(jax.random.PRNGKey(cfg["study"]["seed"]), r))(
+        jnp.arange(runs)
+    )
     draw_fn = jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))
     draw = jax.tree.map(np.asarray, draw_fn(keys))
     # A run whose candidates all fail draws again from keys of its own (fold_in(k, 100 + a)),
@@ -125,8 +116,7 @@ def _tasks(cfg: StudyConfig, robot, runs: int):
         bad = ~draw.valid
         if not bad.any():
             break
-        with _host():
-            again_keys = jax.vmap(lambda k, a=attempt: jax.random.fold_in(k, 100 + a))(keys)
+        again_keys = jax.vmap(lambda k, a=attempt: jax.random.fold_in(k, 100 + a))(keys)
         again = jax.tree.map(np.asarray, draw_fn(again_keys))
         draw = jax.tree.map(
             lambda new, old, bad=bad: np.where(bad.reshape((-1,) + (1,) * (old.ndim - 1)),
@@ -141,8 +131,7 @@ def _tasks(cfg: StudyConfig, robot, runs: int):
             "(velocity/torque limits under the widest box); lower study.payload_bounds or "
             "the uncertainty"
         )
-    with _host():
-        return jax.tree.map(jnp.asarray, draw.path), keys
+    return jax.tree.map(jnp.asarray, draw.path), keys
 
 
 def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
@@ -163,16 +152,14 @@ def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
 def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
     """One simulated batch: the runs under every payload bound (bound-major)."""
     bounds = cfg["study"]["payload_bounds"]
-    with _host():
-        parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
-        return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
+    return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
 
 
 def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
     """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
     bound-major), as :func:`run_study` simulates them; for benchmarks."""
-    with _host():
-        robot = panda() if robot is None else robot
+    robot = panda() if robot is None else robot
     R = cfg["study"]["runs"]
     paths, keys = _tasks(cfg, robot, R)
     return _batch(cfg, robot, paths, keys, slice(0, R))
@@ -229,8 +216,7 @@ def run_study(
     chunk_dir = os.path.join(out_dir, "chunks")
     digest = cfg.digest()
     t0 = time.perf_counter()
-    with _host():
-        robot = panda()
+    robot = panda()
     R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
     per = cfg["study"]["chunk_runs"] or R
@@ -425,21 +411,18 @@ def run_robustness(
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     t0 = time.perf_counter()
-    with _host():
-        robot = panda()
+    robot = panda()
     R = cfg["study"]["runs"]
     bound = max(cfg["study"]["payload_bounds"])
+    box = param_box(robot, cfg.uncertainty(bound))
     paths, keys = _tasks(cfg, robot, R)
-    with _host():
-        box = param_box(robot, cfg.uncertainty(bound))
-        sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
-        sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
+    sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
+    sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
     ratios_fn = jax.jit(max_torque_ratios)
     rows = []
     for case in ("ia_rnea", "nominal"):
         c = cfg.replace("study", planning=case)
-        with _host():
-            inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
+        inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
         simcfg = dataclasses.replace(c.sim(), record_plant=True)
         m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
         say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
