@@ -6,20 +6,25 @@ the paper's nominal Case 2). Every ``supervisor_period`` plant steps (5 ms) the
 supervisor checks (:func:`rssm_jax.supervisor.check`); in between, computed-torque control
 on the nominal model tracks the reference of the timing law in force
 (:mod:`rssm_jax.plant`). Time advances in jitted ``lax.scan`` chunks of ``chunk_s``
-simulated seconds; the loop exits once every run is DONE or at ``horizon_s``.
+simulated seconds; a run ends when DONE or at ``horizon_s`` of its own clock.
 
-Runs form one batch: every leaf of :class:`RunInputs` has a leading run axis, and the
-batch is placed with a ``NamedSharding`` over ``jax.devices()`` (at most one per run,
-padded to a multiple of the device count), so the same code runs on all local GPUs or,
-on a CPU, on the one host device per core that ``import rssm_jax`` asks for
-(``rssm_jax._xla``; ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it).
+Every leaf of :class:`RunInputs` has a leading run axis. The runs stream through a batch
+of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
+:func:`default_slots`): a finished run's lane takes the next run at a chunk's end. Each
+device streams its share in a thread of its own (one device: the calling thread), so
+the same code runs on all local GPUs or, on a CPU, on the one host device per core that
+``import rssm_jax`` asks for (``rssm_jax._xla``;
+``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it). A recorded
+simulation is one batch ``NamedSharding``-ed over the devices.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import math
+import threading
 from collections.abc import Callable
 
 import jax
@@ -256,23 +261,27 @@ def simulate(
     """Simulates a batch of runs; returns (RunMetrics batched over runs, record or None).
 
     inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
-    zones' RobotModel (the plant MJCF is built from it). devices: the devices to shard
-    the run axis over (default ``jax.devices()``, at most one per run).
+    zones' RobotModel (the plant MJCF is built from it). devices: the devices to use
+    (default ``jax.devices()``, at most one per slot).
 
     slots: how many runs are simulated at once (default :func:`default_slots`, or all of
-    them when recording). With
-    fewer slots than runs the runs stream through them: a run that is done (or at the
-    horizon) at a chunk's end hands its slot to the next run, which starts its own clock
-    at 0, so no slot keeps simulating a finished run while others wait. A run's metrics
-    are the same in any batch (lanes are independent and stop accumulating when done).
+    them when recording). With fewer slots than runs the runs stream through them: a run
+    that is done (or at the horizon) at a chunk's end hands its slot to the next run,
+    which starts its own clock at 0, so no slot keeps simulating a finished run while
+    others wait. Each device then streams its own share of the slots and of the runs
+    (every D-th), in a thread of its own, so that no device waits at a chunk's end
+    for another (on 2 CPU devices in one batch, 1.5 of 2 cores were busy). A run's
+    metrics are the same in any slot (lanes are independent, stop accumulating when
+    done, and every stream compiles the same batch size).
 
-    progress(t_sim, n_done, n_runs) is called after every chunk (t_sim: simulated s of
-    the batch's clock); on_done(runs, metrics) with the runs (int array) that finished
-    in it and their RunMetrics (numpy). The record (``cfg.record_every`` > 0) is a dict
-    of numpy arrays (R, samples, ...): t, gamma, mode, q, tau, ts, radii; with
-    ``cfg.record_plant`` also plant_q, plant_qd, plant_qdd (executed) and ref_q, ref_qd,
-    ref_qdd (the reference) (R, steps, n) at every plant step; it needs every run in one
-    batch (slots >= R).
+    progress(t_sim, n_done, n_runs) is called as the simulated clock advances (t_sim:
+    the furthest stream's clock, s); on_done(runs, metrics) with the runs (int array)
+    that finished at a chunk's end and their RunMetrics (numpy). The record
+    (``cfg.record_every`` > 0) is a dict of numpy arrays (R, samples, ...): t, gamma,
+    mode, q, tau, ts, radii; with ``cfg.record_plant`` also plant_q, plant_qd,
+    plant_qdd (executed) and ref_q, ref_qd, ref_qdd (the reference) (R, steps, n) at
+    every plant step; it needs every run in one batch (slots >= R), sharded over the
+    devices.
     """
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
@@ -290,11 +299,58 @@ def simulate(
     # No more devices than slots: a device of padding only would repeat the last run.
     devices = list(jax.devices())[:S] if devices is None else list(devices)
     D = len(devices)
-    total = math.ceil(S / D) * D
+    host = jax.tree.map(np.asarray, inputs)
+    # One batch over all devices when recording (the record is aligned in time), else a
+    # stream per device with the same number of slots each.
+    groups = [devices] if recording else [[d] for d in devices]
+    per = math.ceil(S / D) * D // len(groups)
+    state = _Queue(R, len(groups))
+
+    def stream(i):
+        return _stream(host, nominal, cfg, groups[i], per, state, i, progress, on_done,
+                       recording)
+
+    if len(groups) == 1:
+        records = stream(0)
+    else:
+        with concurrent.futures.ThreadPoolExecutor(len(groups)) as ex:
+            for f in [ex.submit(stream, i) for i in range(len(groups))]:
+                f.result()
+        records = []
+    metrics = jax.tree.map(lambda *x: np.stack(x), *state.results)
+    record = None
+    if records:
+        record = {k: np.concatenate([r[k] for r in records], axis=1) for k in records[0]}
+    return metrics, record
+
+
+class _Queue:
+    """The runs each stream still has to start (stream i of n: runs i, i + n, ...; a
+    fixed share, so that which slot simulates a run does not depend on the threads'
+    timing) and the metrics of those done."""
+
+    def __init__(self, R, n):
+        self.R, self.results = R, [None] * R
+        self.todo = [list(range(i, R, n))[::-1] for i in range(n)]
+        self.clock = 0.0
+        self.lock = threading.Lock()
+
+    def take(self, i):
+        """Stream i's next run to start, or -1 when it has none left."""
+        return self.todo[i].pop() if self.todo[i] else -1
+
+    @property
+    def n_done(self):
+        return sum(r is not None for r in self.results)
+
+
+def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, recording):
+    """Streams the runs of stream i of ``q`` through S slots sharded over ``devices``
+    until none is left; returns the per-chunk records when ``recording``."""
+    R = q.R
     mesh = Mesh(np.array(devices), ("runs",))
     batched = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
-    host_inputs = jax.tree.map(np.asarray, inputs)
     # mjx.put_model commits the model to the default device: replicate it over the mesh.
     pl = jax.device_put(plant_mod.make_plant(nominal, cfg.plant), replicated)
     nominal = jax.device_put(nominal, replicated)
@@ -324,33 +380,32 @@ def simulate(
         return fields, (carry[0], sup, carry[2]), inp
 
     def lanes(run_of_slot):
-        """The inputs of each slot's run (idle slots repeat the last run), gathered on
-        the host (as device ops, each would compile on first use)."""
-        src = np.where(run_of_slot >= 0, run_of_slot, R - 1)
-        return jax.tree.map(lambda x: jax.device_put(x[src], batched), host_inputs)
+        """The inputs of each slot's run (idle slots repeat run 0), gathered on the host
+        (as device ops, each would compile on first use)."""
+        src = np.where(run_of_slot >= 0, run_of_slot, 0)
+        return jax.tree.map(lambda x: jax.device_put(x[src], batched), host)
 
-    run_of_slot = np.concatenate([np.arange(S), np.full(total - S, -1)])
+    run_of_slot = np.array([q.take(i) for _ in range(S)])
     slot_inputs = lanes(run_of_slot)
     fields, carry = jax.jit(jax.vmap(init))(slot_inputs)
     # Every chunk's carry under the one sharding the first was compiled for: over
     # several devices the chunk's outputs come back with a sharding of another spelling,
     # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
     fields, carry = jax.device_put((fields, carry), batched)
-    if total > S:  # padding slots: parked
-        idle = jax.device_put(jnp.asarray(run_of_slot < 0), batched)
+    idle = run_of_slot < 0
+    if idle.any():  # more slots than runs left: parked
         fields, carry, slot_inputs = refill(fields, carry, slot_inputs, slot_inputs,
-                                            jnp.zeros_like(idle), idle)
-    k_run = np.zeros(total, np.int64)  # each slot's run's clock, in checks
-    next_run = S
-    results: list = [None] * R
-    records = []
+                                            jax.device_put(np.zeros(S, bool), batched),
+                                            jax.device_put(idle, batched))
+    k_run = np.zeros(S, np.int64)  # each slot's run's clock, in checks
     k0 = 0
-    while True:
+    records = []
+    while (run_of_slot >= 0).any():
         carry, rec = _run_chunk(
             carry,
             fields,
             slot_inputs,
-            jax.device_put(jnp.asarray(k_run, jnp.int32), batched),
+            jax.device_put(k_run.astype(np.int32), batched),
             nominal,
             pl,
             cfg,
@@ -373,38 +428,32 @@ def simulate(
         if over.any():
             m = jax.tree.map(np.asarray, _lane_metrics(carry[1], carry[2]))
             done_slots = np.flatnonzero(over)
+            with q.lock:
+                for sl in done_slots:
+                    q.results[run_of_slot[sl]] = jax.tree.map(lambda x, sl=sl: x[sl], m)
+                if on_done is not None:
+                    on_done(run_of_slot[done_slots].copy(),
+                            jax.tree.map(lambda x, d=done_slots: x[d], m))
+            fresh = np.zeros(S, bool)
             for sl in done_slots:
-                results[run_of_slot[sl]] = jax.tree.map(lambda x, sl=sl: x[sl], m)
-            if on_done is not None:
-                on_done(run_of_slot[done_slots].copy(),
-                        jax.tree.map(lambda x, d=done_slots: x[d], m))
-            fresh = np.zeros(total, bool)
-            for sl in done_slots:
-                if next_run < R:
-                    run_of_slot[sl], fresh[sl] = next_run, True
-                    next_run += 1
-                else:
-                    run_of_slot[sl] = -1
+                run_of_slot[sl] = q.take(i)
+                fresh[sl] = run_of_slot[sl] >= 0
             k_run[fresh] = 0
             # Fresh runs start; slots left without one that are not DONE (at the horizon)
             # are parked, unless nothing is left to simulate.
             park = over & (run_of_slot < 0) & (mode != supervisor.DONE)
-            if run_of_slot.max() >= 0 and (fresh.any() or park.any()):
+            if (run_of_slot >= 0).any() and (fresh.any() or park.any()):
                 fields, carry, slot_inputs = refill(
                     fields, carry, slot_inputs, lanes(run_of_slot),
-                    jax.device_put(jnp.asarray(fresh), batched),
-                    jax.device_put(jnp.asarray(run_of_slot < 0), batched),
+                    jax.device_put(fresh, batched),
+                    jax.device_put(run_of_slot < 0, batched),
                 )
-        n_done = sum(r is not None for r in results)
-        if progress is not None:
-            progress(k0 * cfg.check_dt, n_done, R)
-        if n_done == R:
-            break
-    metrics = jax.tree.map(lambda *x: np.stack(x), *results)
-    record = None
-    if records:
-        record = {k: np.concatenate([r[k] for r in records], axis=1) for k in records[0]}
-    return metrics, record
+        with q.lock:
+            t = k0 * cfg.check_dt
+            if progress is not None and t > q.clock:
+                progress(t, q.n_done, R)
+            q.clock = max(q.clock, t)
+    return records
 
 
 def example_inputs(runs: int, payload_kg: float = 1.0, seed: int = 0):
