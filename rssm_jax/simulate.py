@@ -108,7 +108,10 @@ class RunMetrics:
     r_stops: R-STOPS; n_infeasible: checks with no feasible stop; max_ratio (n,): max
     |τ demanded| / τ_max per joint; saturations: plant steps with a clipped command;
     max_error: max |q_ref − q| (rad); min_clearance: min over steps with a moving
-    reference of d_kh − (r_v + r_h) (m); done: reached the end within the horizon.
+    reference of d_kh − (r_v + r_h) (m); done: reached the end within the horizon. The
+    plant-step metrics end with the task (the check that finds it DONE): before, they
+    ran on while the batch's other runs finished, so a run's max_error depended on its
+    batch (4 of Table 1's 700 runs changed by up to 1.1 %; nothing else did).
     """
 
     ts_ms: jax.Array

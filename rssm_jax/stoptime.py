@@ -29,9 +29,11 @@ a vmapped batch runs each as long as its slowest lane):
    (``screen=0``) evaluates every grid point in full. The default screened search gives
    the same result with ~4-5× fewer torque evaluations when eq. 9 increases with T
    (w1 < w0, one bracket): it needs only the first feasible grid point and its lower
-   neighbour, so each grid point is first screened by one sample near the peak
-   deceleration (a positive sample proves it infeasible) and only the unscreened points
-   are evaluated in full, lowest first (:func:`_solve_screened`);
+   neighbour, so each grid point below t_wc is first screened by one sample near the
+   peak deceleration (a positive sample proves it infeasible) and only the unscreened
+   points are evaluated in full, lowest first; the screen, this search, the margins it
+   still needs and step 2's Newton are then one ``while_loop`` whose passes each
+   evaluate K samples (:func:`_solve_screened`);
 2. projected Newton on the sign-change brackets of the grid (the ``n_brackets`` whose
    best possible objective is lowest): Newton steps on m = 0 in 1/T (where the dominant
    inertial term ∝ 1/T is linear), the derivative from ``jax.jvp``, each step aimed
