@@ -243,9 +243,10 @@ _lane_metrics = jax.jit(jax.vmap(_metrics))
 def default_slots(lanes: int, devices=None) -> int:
     """The batch :func:`simulate` streams ``lanes`` runs through by default: all of them
     on accelerators (a check costs about the same for 100 lanes as for 700 there), 8
-    per device on a CPU, where a check costs in proportion to the lanes, finished or not:
-    the batched solve took 1.08 ms per lane at 8 lanes per device, 2.32 ms at 16 and
-    2.97 ms at 32 (2-core Xeon, one device; XLA vectorises 8 float64 lanes at once)."""
+    per device on a CPU, where a check costs in proportion to the lanes, finished or not,
+    and the batched solve took 1.11 ms per lane at 8 lanes, 3.21 ms at 16 and 2.76 ms at
+    32 (``benchmarks/solver.py --lanes 8,16,32 --screens 1``, one device of the 2-core
+    Xeon; XLA vectorises 8 float64 lanes at once)."""
     devices = list(jax.devices()) if devices is None else list(devices)
     if devices[0].platform != "cpu":
         return lanes
