@@ -3,11 +3,15 @@
     python benchmarks/study.py configs/quick.toml [--runs N] [--json F]
 
 Stages: task draw; compile (the first chunk's wall minus a steady chunk's); the
-simulation's steady wall; and, at the study's batch size (runs × bounds lanes), the
+simulation's steady wall; and, at one device's batch (its share of the slots the
+runs stream through: all runs × bounds lanes on one GPU, 8 on a CPU device), the
 per-check cost of each part of a check measured alone — the stop-time solve, the zone
 radii and danger test, 5 plant steps (computed-torque control + MJX step) — times the
 checks simulated, against the measured steady wall; then the summary, tables and Fig. 6
 (I/O). The parts are timed in isolation, so their sum need not equal the fused whole.
+On several devices each streams its runs in a thread of its own and their chunks end at
+different times, so the compile / steady split of the wall is only rough there (run
+with ``XLA_FLAGS=--xla_force_host_platform_device_count=1`` on a CPU for a clean one).
 """
 
 from __future__ import annotations
@@ -88,7 +92,11 @@ def main(argv=None):
     n_checks = round(chunks[-1][0] / simcfg.check_dt)
     per_chunk = max(1, round(simcfg.chunk_s / simcfg.check_dt))
 
-    # The parts of one check at the study's batch size.
+    # The parts of one check at one device's batch: its share of the slots the runs
+    # stream through (all lanes on one GPU; 8 per device on a CPU).
+    B = -(-sim.default_slots(L) // len(jax.devices()))
+    inputs = jax.tree.map(lambda x: x[:B], inputs)
+    L_all, L = L, B
     rng = np.random.default_rng(0)
     t_n = simcfg.supervisor.t_n
     states = jax.vmap(lambda t: nominal_timing(t, t_n))(jnp.asarray(rng.uniform(0, t_n, L)))
@@ -154,11 +162,12 @@ def main(argv=None):
     print("\n| stage | s | note |\n| --- | --- | --- |")
     print(f"| task draw | {out['tasks_s']:.1f} | {R} tasks and their inputs |")
     print(f"| compile (first chunk − steady chunk) | {out['compile_s']:.1f} | |")
-    print(f"| simulation, steady | {steady_total:.1f} | {L} lanes, {n_checks} checks, "
+    print(f"| simulation, steady | {steady_total:.1f} | {L_all} lanes, {n_checks} checks, "
           f"{out['simulated_s']:.0f} simulated s, {steady_total / max(n_checks, 1) * 1e3:.2f} "
           f"ms per check |")
     for k, v in parts_s.items():
-        print(f"| — {k}, alone | {v * n_checks:.1f} | {v * 1e3:.3f} ms per check |")
+        print(f"| — {k}, alone | {v * n_checks:.1f} | {v * 1e3:.3f} ms per check of {L} lanes "
+              "(one device's slots) |")
     print(f"| summary, tables, Fig. 6 | {out['io_s']:.1f} | |")
     print(f"| simulate() total | {wall:.1f} | |")
     if args.json:
