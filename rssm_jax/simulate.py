@@ -300,8 +300,8 @@ def simulate(
     S = min(S, R)
     if recording and S < R:
         raise ValueError(f"slots = {S} < {R} runs: a record needs every run in one batch")
-    # No more devices than slots: a device of padding only would repeat the last run.
-    devices = list(jax.devices())[:S] if devices is None else list(devices)
+    # No more devices than slots: a device of padding only would simulate nothing.
+    devices = list(jax.devices() if devices is None else devices)[:S]
     D = len(devices)
     host = jax.tree.map(np.asarray, inputs)
     # One batch over all devices when recording (the record is aligned in time), else a
