@@ -37,7 +37,7 @@ def main(argv=None) -> int:
             "--slots",
             type=int,
             default=None,
-            help="override study.slots (lanes simulated at once; 0: all on a GPU, 16 per "
+            help="override study.slots (lanes simulated at once; 0: all on a GPU, 8 per "
             "device on a CPU)",
         )
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
