@@ -152,94 +152,102 @@ class _Acc:
     min_limit_margin: jax.Array
 
 
-def _chunk(carry, ks, inputs: RunInputs, fields, nominal: RobotModel, pl, cfg: SimConfig):
-    """lax.scan over checks ks (int) of one run; returns the carry and per-check records."""
-    scfg, pcfg, sfcfg = cfg.supervisor, cfg.plant, cfg.safety
+def _check(sup, q, qd, k, inputs: RunInputs, nominal: RobotModel, cfg: SimConfig):
+    """One run's supervisor check k (int, its own clock): the new SupervisorState."""
+    t = (k * cfg.supervisor_period) * cfg.plant.dt
+    human = human_capsules(cfg.human, t, inputs.phase)
+    return supervisor.check(
+        sup, t, q, qd, inputs.model, nominal, inputs.path, human, cfg.supervisor,
+        cfg.stop_time, cfg.safety,
+    )
+
+
+def _period(data, acc, sup, k, inputs: RunInputs, fields, nominal: RobotModel, pl,
+            cfg: SimConfig):
+    """One run's plant over check k's period (``supervisor_period`` MJX steps under the
+    timing law of ``sup``): ((data, acc), record of the check; an empty dict unless
+    recording)."""
+    pcfg, sfcfg = cfg.plant, cfg.safety
     P, dt = cfg.supervisor_period, pcfg.dt
     r_v = jnp.broadcast_to(jnp.asarray(sfcfg.r_v, jnp.float64), (sfcfg.n_zones,))
+    live = sup.mode != supervisor.DONE
 
-    def period(c, k):
-        data, sup, acc = c
+    def plant_step(c2, j):
+        data, acc = c2
+        tj = (k * P + j) * dt
+        tm = supervisor.reference_timing(sup, tj, cfg.supervisor)
+        q_ref, qd_ref, qdd_ref = joint_state(inputs.path, tm)
+        tau, demand = plant_mod.control(nominal, pcfg, data.qpos, data.qvel, q_ref, qd_ref,
+                                        qdd_ref)
+        hum = human_capsules(cfg.human, tj, inputs.phase)
+        clear = jnp.min(safety.clearance(nominal, sfcfg, data.qpos, r_v, hum))
+        moving = tm.gamma_dot > 0
+        new = _Acc(
+            max_ratio=jnp.maximum(acc.max_ratio, jnp.abs(demand) / nominal.tau_max),
+            saturations=acc.saturations
+            + jnp.any(jnp.abs(demand) > nominal.tau_max).astype(jnp.int32),
+            max_error=jnp.maximum(acc.max_error, jnp.max(jnp.abs(q_ref - data.qpos))),
+            min_clearance=jnp.where(
+                moving, jnp.minimum(acc.min_clearance, clear), acc.min_clearance
+            ),
+            min_limit_margin=jnp.minimum(
+                acc.min_limit_margin,
+                jnp.min(jnp.minimum(data.qpos - nominal.q_lo, nominal.q_hi - data.qpos)),
+            ),
+        )
+        # A run's metrics end with its task, so that they do not depend on how long
+        # the other runs of its batch take.
+        acc = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, acc)
+        q0, qd0 = data.qpos, data.qvel
+        data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
+        # The executed state of this step and the acceleration MJX integrated it with,
+        # and the reference the controller tracked.
+        return (data, acc), (tau, q0, qd0, data.qacc, q_ref, qd_ref, qdd_ref)
+
+    (data, acc), (taus, qs, qds, qdds, qr, qdr, qddr) = jax.lax.scan(
+        plant_step, (data, acc), jnp.arange(P)
+    )
+    rec = {}
+    if cfg.record_every:
         t = (k * P) * dt
-        human = human_capsules(cfg.human, t, inputs.phase)
-        sup = supervisor.check(
-            sup,
-            t,
-            data.qpos,
-            data.qvel,
-            inputs.model,
-            nominal,
-            inputs.path,
-            human,
-            scfg,
-            cfg.stop_time,
-            sfcfg,
-        )
-
-        live = sup.mode != supervisor.DONE
-
-        def plant_step(c2, j):
-            data, acc = c2
-            tj = (k * P + j) * dt
-            tm = supervisor.reference_timing(sup, tj, scfg)
-            q_ref, qd_ref, qdd_ref = joint_state(inputs.path, tm)
-            tau, demand = plant_mod.control(
-                nominal, pcfg, data.qpos, data.qvel, q_ref, qd_ref, qdd_ref
-            )
-            hum = human_capsules(cfg.human, tj, inputs.phase)
-            clear = jnp.min(safety.clearance(nominal, sfcfg, data.qpos, r_v, hum))
-            moving = tm.gamma_dot > 0
-            new = _Acc(
-                max_ratio=jnp.maximum(acc.max_ratio, jnp.abs(demand) / nominal.tau_max),
-                saturations=acc.saturations
-                + jnp.any(jnp.abs(demand) > nominal.tau_max).astype(jnp.int32),
-                max_error=jnp.maximum(acc.max_error, jnp.max(jnp.abs(q_ref - data.qpos))),
-                min_clearance=jnp.where(
-                    moving, jnp.minimum(acc.min_clearance, clear), acc.min_clearance
-                ),
-                min_limit_margin=jnp.minimum(
-                    acc.min_limit_margin,
-                    jnp.min(jnp.minimum(data.qpos - nominal.q_lo, nominal.q_hi - data.qpos)),
-                ),
-            )
-            # A run's metrics end with its task, so that they do not depend on how long
-            # the other runs of its batch take.
-            acc = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, acc)
-            q0, qd0 = data.qpos, data.qvel
-            data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
-            # The executed state of this step and the acceleration MJX integrated it with,
-            # and the reference the controller tracked.
-            return (data, acc), (tau, q0, qd0, data.qacc, q_ref, qd_ref, qdd_ref)
-
-        (data, acc), (taus, qs, qds, qdds, qr, qdr, qddr) = jax.lax.scan(
-            plant_step, (data, acc), jnp.arange(P)
-        )
-        tm = supervisor.reference_timing(sup, t, scfg)
-        rec = dict(
-            t=t,
-            gamma=tm.gamma,
-            mode=sup.mode,
-            q=data.qpos,
-            tau=taus[-1],
-            ts=sup.ts,
-            radii=sup.radii,
-        )
-        if cfg.record_plant:
-            rec.update(
-                plant_q=qs, plant_qd=qds, plant_qdd=qdds, ref_q=qr, ref_qd=qdr, ref_qdd=qddr
-            )
-        return (data, sup, acc), rec
-
-    return jax.lax.scan(period, carry, ks)
+        tm = supervisor.reference_timing(sup, t, cfg.supervisor)
+        rec.update(t=t, gamma=tm.gamma, mode=sup.mode, q=data.qpos, tau=taus[-1], ts=sup.ts,
+                   radii=sup.radii)
+    if cfg.record_plant:
+        rec.update(plant_q=qs, plant_qd=qds, plant_qdd=qdds, ref_q=qr, ref_qd=qdr, ref_qdd=qddr)
+    return (data, acc), rec
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "checks"))
-def _run_chunk(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
-    """``checks`` supervisor periods of every lane, lane l from its own check k0[l] (one
-    compile per config and batch size)."""
-    return jax.vmap(
-        lambda c, f, i, k: _chunk(c, k + jnp.arange(checks), i, f, nominal, pl, cfg)
-    )(carry, fields, inputs, k0)
+# A check is two programs, not one scan over a chunk's checks: each compiles in about
+# half the time of the fused chunk and both compile at once (compile_chunks), while the
+# host loop that calls them costs two dispatches per check (cf. 7 ms of GPU work each).
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _check_lanes(sup, q, qd, k0, j, inputs, nominal, cfg: SimConfig):
+    """Every lane's check k0[l] + j: the new SupervisorState (lanes,)."""
+    return jax.vmap(lambda s, a, b, k, i: _check(s, a, b, k + j, i, nominal, cfg))(
+        sup, q, qd, k0, inputs)
+
+
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl, cfg: SimConfig):
+    """Every lane's plant period k0[l] + j under its new ``sup``: ((data, acc), record)."""
+    return jax.vmap(lambda d, a, s, k, i, f: _period(d, a, s, k + j, i, f, nominal, pl, cfg))(
+        data, acc, sup, k0, inputs, fields)
+
+
+def _run_chunk(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
+    """``len(steps)`` supervisor periods of every lane, lane l from its own check k0[l]
+    (steps: the int32 offsets 0, 1, ... as device scalars); returns the carry and the
+    per-check records stacked on axis 1 (lanes, checks, ...), or None unless recording."""
+    data, sup, acc = carry
+    recs = []
+    for j in steps:
+        sup = _check_lanes(sup, data.qpos, data.qvel, k0, j, inputs, nominal, cfg)
+        (data, acc), rec = _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl,
+                                         cfg)
+        recs.append(rec)
+    rec = jax.tree.map(lambda *x: jnp.stack(x, axis=1), *recs) if recs[0] else None
+    return (data, sup, acc), rec
 
 
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
@@ -403,12 +411,21 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         spec = lambda shape, dtype: jax.ShapeDtypeStruct(shape, dtype, sharding=batched)
         inp = jax.tree.map(lambda x: spec((per, *x.shape[1:]), x.dtype), inputs)
         state = jax.eval_shape(jax.vmap(functools.partial(_init, pl, nom, cfg)), inp)
-        fields, carry = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
+        fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
-        _run_chunk.lower(carry, fields, inp, k0, nom, pl, cfg, cfg.checks_per_chunk).compile()
+        j = jax.ShapeDtypeStruct((), jnp.int32, sharding=replicated)
+        return [
+            functools.partial(_check_lanes.lower, sup, data.qpos, data.qvel, k0, j, inp, nom,
+                              cfg),
+            functools.partial(_period_lanes.lower, data, acc, sup, k0, j, inp, fields, nom, pl,
+                              cfg),
+        ]
 
-    with concurrent.futures.ThreadPoolExecutor(len(groups)) as ex:
-        for f in [ex.submit(one, g) for g in groups]:
+    # Each program traces and lowers in a thread of its own (Python: one at a time) and
+    # compiles there (XLA: at once).
+    lowerings = [f for g in groups for f in one(g)]
+    with concurrent.futures.ThreadPoolExecutor(len(lowerings)) as ex:
+        for f in [ex.submit(lambda f=f: f().compile()) for f in lowerings]:
             f.result()
 
 
@@ -441,6 +458,7 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     init = functools.partial(_init, pl, nominal, cfg)
     checks_per_chunk = cfg.checks_per_chunk
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
+    steps = [jax.device_put(np.int32(j), replicated) for j in range(checks_per_chunk)]
 
     @jax.jit
     def refill(fields, carry, inp, new_inp, fresh, idle):
@@ -480,10 +498,10 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
             fields,
             slot_inputs,
             jax.device_put(k_run.astype(np.int32), batched),
+            steps,
             nominal,
             pl,
             cfg,
-            checks_per_chunk,
         )
         carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk

@@ -17,15 +17,19 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     )
     out = str(tmp_path / "quick")
     chunk_compiles = []
+    programs = ("_check_lanes", "_period_lanes")
     jax.monitoring.register_event_duration_secs_listener(
-        lambda event, secs, fun_name="", **kw: chunk_compiles.append(secs)
-        if event == "/jax/core/compile/backend_compile_duration" and "_run_chunk" in str(fun_name)
+        lambda event, secs, fun_name="", **kw: chunk_compiles.append(str(fun_name))
+        if event == "/jax/core/compile/backend_compile_duration"
+        and any(f in str(fun_name) for f in programs)
         else None
     )
     prov = run_study(cfg, out)
-    # The chunk compiled ahead, while the tasks were drawn, served the simulation: the
-    # study compiled it once (none if an earlier test compiled the same shapes).
-    assert len(chunk_compiles) <= 1, chunk_compiles
+    # The chunk's two programs compiled ahead, while the tasks were drawn, served the
+    # simulation: the study compiled each once (none if an earlier test compiled the
+    # same shapes).
+    once = lambda: all(sum(f in c for c in chunk_compiles) <= 1 for f in programs)
+    assert once(), chunk_compiles
     first = pd.read_csv(os.path.join(out, "runs.csv"))
     assert len(first) == 2 and first["done"].all()
     for name in (
@@ -53,7 +57,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     assert any("1 lanes resumed" in line for line in lines), lines
     again = pd.read_csv(os.path.join(out, "runs.csv"))
     pd.testing.assert_frame_equal(first, again)
-    assert len(chunk_compiles) <= 1, chunk_compiles
+    assert once(), chunk_compiles
     # Interrupted after the last run was done, before the chunk file was written: the
     # partial file holds every lane and nothing is simulated or compiled.
     with open(chunk) as fh:
