@@ -232,8 +232,10 @@ def pi_to_inertial(pi):
 
 def is_physically_consistent(mass, inertia, tol: float = 0.0) -> jax.Array:
     """m >= 0 and the inertia about the CoM symmetric positive semi-definite with its
-    principal moments satisfying the triangle inequality (each <= sum of the others)."""
-    ev = jnp.linalg.eigvalsh(0.5 * (inertia + jnp.swapaxes(inertia, -1, -2)))
+    principal moments satisfying the triangle inequality (each <= sum of the others).
+    numpy arrays in, numpy out (host-side validation compiles nothing); else jax."""
+    xp = np if isinstance(mass, np.ndarray) and isinstance(inertia, np.ndarray) else jnp
+    ev = xp.linalg.eigvalsh(0.5 * (inertia + xp.swapaxes(inertia, -1, -2)))
     tri = ev[..., 0] + ev[..., 1] >= ev[..., 2] - tol
     return (mass >= 0) & (ev[..., 0] >= -tol) & tri
 
@@ -350,7 +352,7 @@ def from_mdh(
     inertia = _check_shape("inertia", inertia, (n, 3, 3))
     if not np.allclose(inertia, np.swapaxes(inertia, -1, -2)):
         raise ValueError("inertia: each link inertia must be symmetric")
-    ok = np.asarray(is_physically_consistent(jnp.asarray(mass), jnp.asarray(inertia), 1e-12))
+    ok = is_physically_consistent(mass, inertia, 1e-12)
     if not np.all(ok):
         raise ValueError(
             f"inertia: links {np.flatnonzero(~ok).tolist()} are not physically consistent "
@@ -371,27 +373,25 @@ def from_mdh(
         fR, fp = np.eye(3), np.zeros(3)
     else:
         fR, fp = _mdh_transform(*np.asarray(flange, dtype=float))
-    return RobotModel(
-        rot=jnp.asarray(np.stack(Rs)),
-        pos=jnp.asarray(np.stack(ps)),
-        mass=jnp.asarray(mass),
-        com=jnp.asarray(com),
-        inertia=jnp.asarray(inertia),
-        fv=jnp.asarray(vals["fv"]),
-        fc=jnp.asarray(vals["fc"]),
-        tau_max=jnp.asarray(vals["tau_max"]),
-        qd_max=jnp.asarray(vals["qd_max"]),
-        q_lo=jnp.asarray(q_lo),
-        q_hi=jnp.asarray(q_hi),
-        flange_rot=jnp.asarray(fR),
-        flange_pos=jnp.asarray(fp),
-        payload_mass=jnp.asarray(0.0),
-        payload_com=jnp.zeros(3),
-        payload_inertia=jnp.zeros((3, 3)),
-        tool_pos=jnp.asarray(_check_shape("tool_pos", tool_pos, (3,))),
-        gravity=jnp.asarray(_check_shape("gravity", gravity, (3,))),
-        name=name,
+    host = dict(
+        rot=np.stack(Rs),
+        pos=np.stack(ps),
+        mass=mass,
+        com=com,
+        inertia=inertia,
+        **vals,
+        q_lo=q_lo,
+        q_hi=q_hi,
+        flange_rot=fR,
+        flange_pos=fp,
+        payload_mass=np.float64(0.0),
+        payload_com=np.zeros(3),
+        payload_inertia=np.zeros((3, 3)),
+        tool_pos=_check_shape("tool_pos", tool_pos, (3,)),
+        gravity=_check_shape("gravity", gravity, (3,)),
     )
+    # device_put, not jnp.asarray: no op to compile (on a GPU each compiled ~50 ms).
+    return RobotModel(**jax.device_put(host), name=name)
 
 
 def panda(tool_length: float = 0.0) -> RobotModel:

@@ -320,11 +320,11 @@ def simulate(
     cfg = SimConfig() if cfg is None else cfg
     safety.check_zones(nominal, cfg.safety)
     R = int(jax.tree.leaves(inputs)[0].shape[0])
-    t_n = float(inputs.path.segment_time[0]) * (inputs.path.waypoints.shape[1] - 1)
+    host = jax.tree.map(np.asarray, inputs)
+    t_n = float(host.path.segment_time[0]) * (host.path.waypoints.shape[1] - 1)
     if abs(t_n - cfg.supervisor.t_n) > 1e-9:
         raise ValueError(f"supervisor.t_n = {cfg.supervisor.t_n} s but the tasks last {t_n} s")
     recording, groups, per = _layout(R, cfg, devices, slots)
-    host = jax.tree.map(np.asarray, inputs)
     state = _Queue(R, len(groups))
 
     def stream(i):
@@ -390,6 +390,12 @@ def _init(pl, nominal, cfg, inp):
     return fields, jax.tree.map(strong, (data, sup, acc))
 
 
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _init_lanes(pl, nominal, inputs, cfg: SimConfig):
+    """:func:`_init` of every lane of ``inputs``."""
+    return jax.vmap(functools.partial(_init, pl, nominal, cfg))(inputs)
+
+
 def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
                    devices=None, slots: int | None = None) -> None:
     """Compiles the chunk function :func:`simulate` runs for the same arguments, without
@@ -410,7 +416,7 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         pl, nom = _stream_constants(nominal, cfg, replicated)
         spec = lambda shape, dtype: jax.ShapeDtypeStruct(shape, dtype, sharding=batched)
         inp = jax.tree.map(lambda x: spec((per, *x.shape[1:]), x.dtype), inputs)
-        state = jax.eval_shape(jax.vmap(functools.partial(_init, pl, nom, cfg)), inp)
+        state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
         j = jax.ShapeDtypeStruct((), jnp.int32, sharding=replicated)
@@ -419,6 +425,8 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
                               cfg),
             functools.partial(_period_lanes.lower, data, acc, sup, k0, j, inp, fields, nom, pl,
                               cfg),
+            functools.partial(_init_lanes.lower, pl, nom, inp, cfg),
+            functools.partial(_lane_metrics.lower, sup, acc),
         ]
 
     # Each program traces and lowers in a thread of its own (Python: one at a time) and
@@ -479,7 +487,7 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
 
     run_of_slot = np.array([q.take(i) for _ in range(S)])
     slot_inputs = lanes(run_of_slot)
-    fields, carry = jax.jit(jax.vmap(init))(slot_inputs)
+    fields, carry = _init_lanes(pl, nominal, slot_inputs, cfg)
     # Every chunk's carry under the one sharding the first was compiled for: over
     # several devices the chunk's outputs come back with a sharding of another spelling,
     # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
