@@ -5,8 +5,10 @@ box), a human phase and a planning model (ParamBox for IA-RNEA planning, RobotMo
 the paper's nominal Case 2). Every ``supervisor_period`` plant steps (5 ms) the
 supervisor checks (:func:`rssm_jax.supervisor.check`); in between, computed-torque control
 on the nominal model tracks the reference of the timing law in force
-(:mod:`rssm_jax.plant`). Time advances in jitted ``lax.scan`` chunks of ``chunk_s``
-simulated seconds; a run ends when DONE or at ``horizon_s`` of its own clock.
+(:mod:`rssm_jax.plant`). A check is two jitted programs over the batch, the supervisor
+check and the plant period that follows it, called from a host loop in chunks of
+``chunk_s`` simulated seconds (the host looks at the runs only at a chunk's end); a run
+ends when DONE or at ``horizon_s`` of its own clock.
 
 Every leaf of :class:`RunInputs` has a leading run axis. The runs stream through a batch
 of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
@@ -384,7 +386,7 @@ def _init(pl, nominal, cfg, inp):
     n = nominal.n
     acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf),
                jnp.full((), jnp.inf))
-    # Strong dtypes everywhere, so the chunk function compiles once (a weakly typed
+    # Strong dtypes everywhere, so the check's programs compile once (a weakly typed
     # leaf in the first carry would make the second call retrace).
     strong = lambda x: jax.lax.convert_element_type(x, x.dtype)
     return fields, jax.tree.map(strong, (data, sup, acc))
@@ -398,14 +400,15 @@ def _init_lanes(pl, nominal, inputs, cfg: SimConfig):
 
 def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
                    devices=None, slots: int | None = None) -> None:
-    """Compiles the chunk function :func:`simulate` runs for the same arguments, without
-    simulating anything.
+    """Compiles the programs :func:`simulate` runs for the same arguments (the batched
+    check and plant period, the first carry, the lane metrics), without simulating
+    anything.
 
     inputs: RunInputs (R,) whose leaves may be abstract (``jax.ShapeDtypeStruct``, e.g.
     from ``jax.eval_shape``): only shapes and dtypes are used. So a caller can compile
     in a thread while it computes the real inputs; jax's in-memory cache then serves
-    simulate's chunks (the study overlaps the chunk's compile, 20-40 s on a GPU, with
-    drawing its tasks). One compile per stream, each in a thread of its own.
+    simulate's calls (the study overlaps this compile, 10-25 s on a GPU, with drawing
+    its tasks). Each program of each stream compiles in a thread of its own.
     """
     cfg = SimConfig() if cfg is None else cfg
     R = int(jax.tree.leaves(inputs)[0].shape[0])
