@@ -220,9 +220,34 @@ def _period(data, acc, sup, k, inputs: RunInputs, fields, nominal: RobotModel, p
     return (data, acc), rec
 
 
-# A check is two programs, not one scan over a chunk's checks: each compiles in about
-# half the time of the fused chunk and both compile at once (compile_chunks), while the
-# host loop that calls them costs two dispatches per check (cf. 7 ms of GPU work each).
+# On a GPU a check is two programs called from a host loop rather than one scan over a
+# chunk's checks: each compiles in about half the time of the fused chunk and both
+# compile at once (compile_chunks), while the loop costs two dispatches per check (cf.
+# ~7 ms of GPU work each). On a CPU the fused scan stays: there the programs run inline
+# in the dispatching thread, and two streams' loops made the steady state 2.7x slower.
+def _fused(devices) -> bool:
+    """Whether a stream on ``devices`` runs a chunk as one program (a scan over its
+    checks) instead of two programs per check."""
+    return devices[0].platform == "cpu"
+
+
+@functools.partial(jax.jit, static_argnames=("cfg", "checks"))
+def _run_fused(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
+    """``checks`` supervisor periods of every lane, lane l from its own check k0[l], as
+    one program: (carry, records (lanes, checks, ...))."""
+
+    def one(c, f, i, k):
+        def period(c, j):
+            data, sup, acc = c
+            sup = _check(sup, data.qpos, data.qvel, k + j, i, nominal, cfg)
+            (data, acc), rec = _period(data, acc, sup, k + j, i, f, nominal, pl, cfg)
+            return (data, sup, acc), rec
+
+        return jax.lax.scan(period, c, jnp.arange(checks, dtype=jnp.int32))
+
+    return jax.vmap(one)(carry, fields, inputs, k0)
+
+
 @functools.partial(jax.jit, static_argnames=("cfg",))
 def _check_lanes(sup, q, qd, k0, j, inputs, nominal, cfg: SimConfig):
     """Every lane's check k0[l] + j: the new SupervisorState (lanes,)."""
@@ -237,10 +262,10 @@ def _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl, cfg: SimCo
         data, acc, sup, k0, inputs, fields)
 
 
-def _run_chunk(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
+def _run_split(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
     """``len(steps)`` supervisor periods of every lane, lane l from its own check k0[l]
-    (steps: the int32 offsets 0, 1, ... as device scalars); returns the carry and the
-    per-check records stacked on axis 1 (lanes, checks, ...), or None unless recording."""
+    (steps: the int32 offsets 0, 1, ... as device scalars), two programs per check:
+    (carry, records (lanes, checks, ...))."""
     data, sup, acc = carry
     recs = []
     for j in steps:
@@ -248,8 +273,7 @@ def _run_chunk(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
         (data, acc), rec = _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl,
                                          cfg)
         recs.append(rec)
-    rec = jax.tree.map(lambda *x: jnp.stack(x, axis=1), *recs) if recs[0] else None
-    return (data, sup, acc), rec
+    return (data, sup, acc), jax.tree.map(lambda *x: jnp.stack(x, axis=1), *recs)
 
 
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
@@ -423,11 +447,16 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
         j = jax.ShapeDtypeStruct((), jnp.int32, sharding=replicated)
-        return [
+        chunk = [
+            functools.partial(_run_fused.lower, (data, sup, acc), fields, inp, k0, nom, pl,
+                              cfg, cfg.checks_per_chunk)
+        ] if _fused(devs) else [
             functools.partial(_check_lanes.lower, sup, data.qpos, data.qvel, k0, j, inp, nom,
                               cfg),
             functools.partial(_period_lanes.lower, data, acc, sup, k0, j, inp, fields, nom, pl,
                               cfg),
+        ]
+        return chunk + [
             functools.partial(_init_lanes.lower, pl, nom, inp, cfg),
             functools.partial(_lane_metrics.lower, sup, acc),
         ]
@@ -469,7 +498,9 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     init = functools.partial(_init, pl, nominal, cfg)
     checks_per_chunk = cfg.checks_per_chunk
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
-    steps = [jax.device_put(np.int32(j), replicated) for j in range(checks_per_chunk)]
+    fused = _fused(devices)
+    steps = [] if fused else [jax.device_put(np.int32(j), replicated)
+                              for j in range(checks_per_chunk)]
 
     @jax.jit
     def refill(fields, carry, inp, new_inp, fresh, idle):
@@ -504,16 +535,12 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     k0 = 0
     records = []
     while (run_of_slot >= 0).any():
-        carry, rec = _run_chunk(
-            carry,
-            fields,
-            slot_inputs,
-            jax.device_put(k_run.astype(np.int32), batched),
-            steps,
-            nominal,
-            pl,
-            cfg,
-        )
+        k = jax.device_put(k_run.astype(np.int32), batched)
+        if fused:
+            carry, rec = _run_fused(carry, fields, slot_inputs, k, nominal, pl, cfg,
+                                    checks_per_chunk)
+        else:
+            carry, rec = _run_split(carry, fields, slot_inputs, k, steps, nominal, pl, cfg)
         carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk
         k_run += checks_per_chunk
