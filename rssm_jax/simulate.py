@@ -248,32 +248,58 @@ def _run_fused(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: i
     return jax.vmap(one)(carry, fields, inputs, k0)
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
-def _check_lanes(sup, q, qd, k0, j, inputs, nominal, cfg: SimConfig):
-    """Every lane's check k0[l] + j: the new SupervisorState (lanes,)."""
-    return jax.vmap(lambda s, a, b, k, i: _check(s, a, b, k + j, i, nominal, cfg))(
-        sup, q, qd, k0, inputs)
+@functools.lru_cache(maxsize=None)
+def _split_programs(state_def, sup_def, const_def, cfg: SimConfig):
+    """The two jitted programs of a check, over flat lists of leaves: state (data, acc),
+    the SupervisorState and the constants (inputs, fields, nominal, plant) (jit flattens
+    a list in C++; MJX's dataclasses flatten in Python, 1.2 ms per call for the plant's
+    model alone, and on a GPU the host's time per check adds to the device's).
+
+    check(state, sup, k0, j, const) -> sup: every lane's check k0[l] + j;
+    period(state, sup, k0, j, const) -> (state, record): its plant period after it."""
+
+    def _check_lanes(state, sup, k0, j, const):
+        data, _ = jax.tree.unflatten(state_def, state)
+        inputs, _, nominal, _ = jax.tree.unflatten(const_def, const)
+        new = jax.vmap(lambda s, a, b, k, i: _check(s, a, b, k + j, i, nominal, cfg))(
+            jax.tree.unflatten(sup_def, sup), data.qpos, data.qvel, k0, inputs)
+        return jax.tree.leaves(new)
+
+    def _period_lanes(state, sup, k0, j, const):
+        data, acc = jax.tree.unflatten(state_def, state)
+        inputs, fields, nominal, pl = jax.tree.unflatten(const_def, const)
+        (data, acc), rec = jax.vmap(
+            lambda d, a, s, k, i, f: _period(d, a, s, k + j, i, f, nominal, pl, cfg)
+        )(data, acc, jax.tree.unflatten(sup_def, sup), k0, inputs, fields)
+        return jax.tree.leaves((data, acc)), rec
+
+    return jax.jit(_check_lanes), jax.jit(_period_lanes)
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
-def _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl, cfg: SimConfig):
-    """Every lane's plant period k0[l] + j under its new ``sup``: ((data, acc), record)."""
-    return jax.vmap(lambda d, a, s, k, i, f: _period(d, a, s, k + j, i, f, nominal, pl, cfg))(
-        data, acc, sup, k0, inputs, fields)
+def _split_args(carry, fields, inputs, nominal, pl, cfg):
+    """(check, period, state, sup, const) of :func:`_split_programs` for a carry."""
+    data, sup, acc = carry
+    state, state_def = jax.tree.flatten((data, acc))
+    sup, sup_def = jax.tree.flatten(sup)
+    const, const_def = jax.tree.flatten((inputs, fields, nominal, pl))
+    return (*_split_programs(state_def, sup_def, const_def, cfg), state, sup, const,
+            (state_def, sup_def))
 
 
 def _run_split(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
     """``len(steps)`` supervisor periods of every lane, lane l from its own check k0[l]
     (steps: the int32 offsets 0, 1, ... as device scalars), two programs per check:
     (carry, records (lanes, checks, ...))."""
-    data, sup, acc = carry
+    check, period, state, sup, const, (state_def, sup_def) = _split_args(
+        carry, fields, inputs, nominal, pl, cfg)
     recs = []
     for j in steps:
-        sup = _check_lanes(sup, data.qpos, data.qvel, k0, j, inputs, nominal, cfg)
-        (data, acc), rec = _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl,
-                                         cfg)
+        sup = check(state, sup, k0, j, const)
+        state, rec = period(state, sup, k0, j, const)
         recs.append(rec)
-    return (data, sup, acc), jax.tree.map(lambda *x: jnp.stack(x, axis=1), *recs)
+    data, acc = jax.tree.unflatten(state_def, state)
+    return (data, jax.tree.unflatten(sup_def, sup), acc), jax.tree.map(
+        lambda *x: jnp.stack(x, axis=1), *recs)
 
 
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
@@ -447,15 +473,14 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
         j = jax.ShapeDtypeStruct((), jnp.int32, sharding=replicated)
-        chunk = [
-            functools.partial(_run_fused.lower, (data, sup, acc), fields, inp, k0, nom, pl,
-                              cfg, cfg.checks_per_chunk)
-        ] if _fused(devs) else [
-            functools.partial(_check_lanes.lower, sup, data.qpos, data.qvel, k0, j, inp, nom,
-                              cfg),
-            functools.partial(_period_lanes.lower, data, acc, sup, k0, j, inp, fields, nom, pl,
-                              cfg),
-        ]
+        if _fused(devs):
+            chunk = [functools.partial(_run_fused.lower, (data, sup, acc), fields, inp, k0,
+                                       nom, pl, cfg, cfg.checks_per_chunk)]
+        else:
+            check, period, st, sp, const, _ = _split_args((data, sup, acc), fields, inp, nom,
+                                                          pl, cfg)
+            chunk = [functools.partial(check.lower, st, sp, k0, j, const),
+                     functools.partial(period.lower, st, sp, k0, j, const)]
         return chunk + [
             functools.partial(_init_lanes.lower, pl, nom, inp, cfg),
             functools.partial(_lane_metrics.lower, sup, acc),

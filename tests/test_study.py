@@ -17,7 +17,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     )
     out = str(tmp_path / "quick")
     chunk_compiles = []
-    programs = ("_check_lanes", "_period_lanes")
+    programs = ("_run_fused", "_init_lanes")  # a CPU's chunk (simulate._fused)
     jax.monitoring.register_event_duration_secs_listener(
         lambda event, secs, fun_name="", **kw: chunk_compiles.append(str(fun_name))
         if event == "/jax/core/compile/backend_compile_duration"
@@ -25,7 +25,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
         else None
     )
     prov = run_study(cfg, out)
-    # The chunk's two programs compiled ahead, while the tasks were drawn, served the
+    # The chunk's programs compiled ahead, while the tasks were drawn, served the
     # simulation: the study compiled each once (none if an earlier test compiled the
     # same shapes).
     once = lambda: all(sum(f in c for c in chunk_compiles) <= 1 for f in programs)
