@@ -32,7 +32,7 @@ bench-sim: $(STAMP)
 bench-study: $(STAMP)
 	$(BIN)/python benchmarks/study.py $(or $(CONFIG),configs/quick.toml)
 
-# The paper's Table 1: 100 runs x 7 payload bounds (~14 min on a 2-core CPU, ~1.5 min on a GPU; see README).
+# The paper's Table 1: 100 runs x 7 payload bounds (~13 min on a 2-core CPU, ~65-70 s on a GPU; see README).
 table1: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/table1.toml
 

@@ -5,10 +5,10 @@ box), a human phase and a planning model (ParamBox for IA-RNEA planning, RobotMo
 the paper's nominal Case 2). Every ``supervisor_period`` plant steps (5 ms) the
 supervisor checks (:func:`rssm_jax.supervisor.check`); in between, computed-torque control
 on the nominal model tracks the reference of the timing law in force
-(:mod:`rssm_jax.plant`). A check is two jitted programs over the batch, the supervisor
-check and the plant period that follows it, called from a host loop in chunks of
-``chunk_s`` simulated seconds (the host looks at the runs only at a chunk's end); a run
-ends when DONE or at ``horizon_s`` of its own clock.
+(:mod:`rssm_jax.plant`). A chunk of ``chunk_s`` simulated seconds is one jitted
+program, a ``lax.scan`` over its checks of (the batched check, the batched plant period
+after it); the host looks at the runs only at a chunk's end. A run ends when DONE or at
+``horizon_s`` of its own clock.
 
 Every leaf of :class:`RunInputs` has a leading run axis. The runs stream through a batch
 of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
@@ -220,19 +220,8 @@ def _period(data, acc, sup, k, inputs: RunInputs, fields, nominal: RobotModel, p
     return (data, acc), rec
 
 
-# On a GPU a check is two programs called from a host loop rather than one scan over a
-# chunk's checks: each compiles in about half the time of the fused chunk and both
-# compile at once (compile_chunks), while the loop costs two dispatches per check (cf.
-# ~7 ms of GPU work each). On a CPU the fused scan stays: there the programs run inline
-# in the dispatching thread, and two streams' loops made the steady state 2.7x slower.
-def _fused(devices) -> bool:
-    """Whether a stream on ``devices`` runs a chunk as one program (a scan over its
-    checks) instead of two programs per check."""
-    return devices[0].platform == "cpu"
-
-
 @functools.partial(jax.jit, static_argnames=("cfg", "checks"))
-def _run_fused(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
+def _run_chunk(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: int):
     """``checks`` supervisor periods of every lane, lane l from its own check k0[l], as
     one program: (carry, records (lanes, checks, ...))."""
 
@@ -246,60 +235,6 @@ def _run_fused(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: i
         return jax.lax.scan(period, c, jnp.arange(checks, dtype=jnp.int32))
 
     return jax.vmap(one)(carry, fields, inputs, k0)
-
-
-@functools.lru_cache(maxsize=None)
-def _split_programs(state_def, sup_def, const_def, cfg: SimConfig):
-    """The two jitted programs of a check, over flat lists of leaves: state (data, acc),
-    the SupervisorState and the constants (inputs, fields, nominal, plant) (jit flattens
-    a list in C++; MJX's dataclasses flatten in Python, 1.2 ms per call for the plant's
-    model alone, and on a GPU the host's time per check adds to the device's).
-
-    check(state, sup, k0, j, const) -> sup: every lane's check k0[l] + j;
-    period(state, sup, k0, j, const) -> (state, record): its plant period after it."""
-
-    def _check_lanes(state, sup, k0, j, const):
-        data, _ = jax.tree.unflatten(state_def, state)
-        inputs, _, nominal, _ = jax.tree.unflatten(const_def, const)
-        new = jax.vmap(lambda s, a, b, k, i: _check(s, a, b, k + j, i, nominal, cfg))(
-            jax.tree.unflatten(sup_def, sup), data.qpos, data.qvel, k0, inputs)
-        return jax.tree.leaves(new)
-
-    def _period_lanes(state, sup, k0, j, const):
-        data, acc = jax.tree.unflatten(state_def, state)
-        inputs, fields, nominal, pl = jax.tree.unflatten(const_def, const)
-        (data, acc), rec = jax.vmap(
-            lambda d, a, s, k, i, f: _period(d, a, s, k + j, i, f, nominal, pl, cfg)
-        )(data, acc, jax.tree.unflatten(sup_def, sup), k0, inputs, fields)
-        return jax.tree.leaves((data, acc)), rec
-
-    return jax.jit(_check_lanes), jax.jit(_period_lanes)
-
-
-def _split_args(carry, fields, inputs, nominal, pl, cfg):
-    """(check, period, state, sup, const) of :func:`_split_programs` for a carry."""
-    data, sup, acc = carry
-    state, state_def = jax.tree.flatten((data, acc))
-    sup, sup_def = jax.tree.flatten(sup)
-    const, const_def = jax.tree.flatten((inputs, fields, nominal, pl))
-    return (*_split_programs(state_def, sup_def, const_def, cfg), state, sup, const,
-            (state_def, sup_def))
-
-
-def _run_split(carry, fields, inputs, k0, steps, nominal, pl, cfg: SimConfig):
-    """``len(steps)`` supervisor periods of every lane, lane l from its own check k0[l]
-    (steps: the int32 offsets 0, 1, ... as device scalars), two programs per check:
-    (carry, records (lanes, checks, ...))."""
-    check, period, state, sup, const, (state_def, sup_def) = _split_args(
-        carry, fields, inputs, nominal, pl, cfg)
-    recs = []
-    for j in steps:
-        sup = check(state, sup, k0, j, const)
-        state, rec = period(state, sup, k0, j, const)
-        recs.append(rec)
-    data, acc = jax.tree.unflatten(state_def, state)
-    return (data, jax.tree.unflatten(sup_def, sup), acc), jax.tree.map(
-        lambda *x: jnp.stack(x, axis=1), *recs)
 
 
 def _metrics(sup: supervisor.SupervisorState, acc: _Acc) -> RunMetrics:
@@ -450,9 +385,8 @@ def _init_lanes(pl, nominal, inputs, cfg: SimConfig):
 
 def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
                    devices=None, slots: int | None = None) -> None:
-    """Compiles the programs :func:`simulate` runs for the same arguments (the batched
-    check and plant period, the first carry, the lane metrics), without simulating
-    anything.
+    """Compiles the programs :func:`simulate` runs for the same arguments (the chunk,
+    the first carry, the lane metrics), without simulating anything.
 
     inputs: RunInputs (R,) whose leaves may be abstract (``jax.ShapeDtypeStruct``, e.g.
     from ``jax.eval_shape``): only shapes and dtypes are used. So a caller can compile
@@ -472,16 +406,10 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
-        j = jax.ShapeDtypeStruct((), jnp.int32, sharding=replicated)
-        if _fused(devs):
-            chunk = [functools.partial(_run_fused.lower, (data, sup, acc), fields, inp, k0,
-                                       nom, pl, cfg, cfg.checks_per_chunk)]
-        else:
-            check, period, st, sp, const, _ = _split_args((data, sup, acc), fields, inp, nom,
-                                                          pl, cfg)
-            chunk = [functools.partial(check.lower, st, sp, k0, j, const),
-                     functools.partial(period.lower, st, sp, k0, j, const)]
-        return chunk + [
+        chunk = functools.partial(_run_chunk.lower, (data, sup, acc), fields, inp, k0, nom,
+                                  pl, cfg, cfg.checks_per_chunk)
+        return [
+            chunk,
             functools.partial(_init_lanes.lower, pl, nom, inp, cfg),
             functools.partial(_lane_metrics.lower, sup, acc),
         ]
@@ -523,9 +451,6 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     init = functools.partial(_init, pl, nominal, cfg)
     checks_per_chunk = cfg.checks_per_chunk
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
-    fused = _fused(devices)
-    steps = [] if fused else [jax.device_put(np.int32(j), replicated)
-                              for j in range(checks_per_chunk)]
 
     @jax.jit
     def refill(fields, carry, inp, new_inp, fresh, idle):
@@ -561,11 +486,8 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     records = []
     while (run_of_slot >= 0).any():
         k = jax.device_put(k_run.astype(np.int32), batched)
-        if fused:
-            carry, rec = _run_fused(carry, fields, slot_inputs, k, nominal, pl, cfg,
-                                    checks_per_chunk)
-        else:
-            carry, rec = _run_split(carry, fields, slot_inputs, k, steps, nominal, pl, cfg)
+        carry, rec = _run_chunk(carry, fields, slot_inputs, k, nominal, pl, cfg,
+                                checks_per_chunk)
         carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk
         k_run += checks_per_chunk

@@ -1,8 +1,6 @@
 """The MJX closed loop: tracking, stops near a parked human, determinism, sharding, runs
-streamed through fewer slots, the screened stop-time search against the reference, and
-the GPU's two programs per check against the CPU's fused chunk."""
+streamed through fewer slots, and the screened stop-time search against the reference."""
 
-import dataclasses
 import os
 import subprocess
 import sys
@@ -111,32 +109,6 @@ def test_parked_human_stops_robot_keeps_clearance_deterministically():
     assert np.all(m.min_clearance > 0.0), m.min_clearance
     # Inside the joint ranges throughout (the plant has no joint-limit constraint).
     assert np.all((m.min_limit_margin > 0.0) & np.isfinite(m.min_limit_margin))
-
-
-def test_split_programs_match_the_fused_chunk(monkeypatch):
-    # A GPU runs a check as two programs from a host loop, a CPU one scan per chunk
-    # (simulate._fused); both on this CPU, with a record, against the parked-human run.
-    robot, inputs = _inputs(1)
-    goal = np.asarray(tool_point(robot, inputs.path.waypoints[0, -1]))
-    x, y = goal[:2] * (1.0 + 0.4 / np.linalg.norm(goal[:2]))
-    cfg = _cfg(HumanConfig(speed=0.0, distance=float(x), path_center=float(y)))
-    fused, _ = sim.simulate(inputs, robot, cfg)
-    monkeypatch.setattr(sim, "_fused", lambda devices: False)
-    split, rec = sim.simulate(inputs, robot, dataclasses.replace(cfg, record_every=4,
-                                                                 record_plant=True))
-    assert split.r_stops[0] >= 1
-    # Counts and flags exactly, real metrics to 1e-12 (other fusions: other float sums).
-    for k in ("r_stops", "n_infeasible", "saturations", "done"):
-        np.testing.assert_array_equal(fused.__dict__[k], split.__dict__[k], err_msg=k)
-    for k in ("ts_ms", "r_sz", "t_time_s", "max_ratio", "max_error", "min_clearance",
-              "min_limit_margin"):
-        np.testing.assert_allclose(fused.__dict__[k], split.__dict__[k], rtol=1e-12,
-                                   atol=1e-15, err_msg=k)
-    # The record stacks the checks in order: a period's last state starts the next one.
-    P, checks = 5, int(cfg.horizon_s / cfg.check_dt)
-    assert rec["q"].shape == (1, checks // 4, 7) and rec["plant_q"].shape == (1, checks * P, 7)
-    np.testing.assert_array_equal(rec["plant_q"][:, P :: 4 * P][:, : checks // 4 - 1],
-                                  rec["q"][:, : checks // 4 - 1])
 
 
 def test_horizon_shorter_than_task_is_an_error():

@@ -17,7 +17,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     )
     out = str(tmp_path / "quick")
     chunk_compiles = []
-    programs = ("_run_fused", "_init_lanes")  # a CPU's chunk (simulate._fused)
+    programs = ("_run_chunk", "_init_lanes")
     jax.monitoring.register_event_duration_secs_listener(
         lambda event, secs, fun_name="", **kw: chunk_compiles.append(str(fun_name))
         if event == "/jax/core/compile/backend_compile_duration"
