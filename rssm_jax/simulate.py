@@ -371,7 +371,7 @@ def _init(pl, nominal, cfg, inp):
     n = nominal.n
     acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf),
                jnp.full((), jnp.inf))
-    # Strong dtypes everywhere, so the check's programs compile once (a weakly typed
+    # Strong dtypes everywhere, so the chunk compiles once (a weakly typed
     # leaf in the first carry would make the second call retrace).
     strong = lambda x: jax.lax.convert_element_type(x, x.dtype)
     return fields, jax.tree.map(strong, (data, sup, acc))
@@ -391,7 +391,7 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     inputs: RunInputs (R,) whose leaves may be abstract (``jax.ShapeDtypeStruct``, e.g.
     from ``jax.eval_shape``): only shapes and dtypes are used. So a caller can compile
     in a thread while it computes the real inputs; jax's in-memory cache then serves
-    simulate's calls (the study overlaps this compile, 10-25 s on a GPU, with drawing
+    simulate's calls (the study overlaps this compile, 20-25 s on a GPU, with drawing
     its tasks). Each program of each stream compiles in a thread of its own.
     """
     cfg = SimConfig() if cfg is None else cfg
@@ -406,10 +406,9 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
-        chunk = functools.partial(_run_chunk.lower, (data, sup, acc), fields, inp, k0, nom,
-                                  pl, cfg, cfg.checks_per_chunk)
         return [
-            chunk,
+            functools.partial(_run_chunk.lower, (data, sup, acc), fields, inp, k0, nom, pl,
+                              cfg, cfg.checks_per_chunk),
             functools.partial(_init_lanes.lower, pl, nom, inp, cfg),
             functools.partial(_lane_metrics.lower, sup, acc),
         ]

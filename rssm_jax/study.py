@@ -272,7 +272,7 @@ def run_study(
             say(f"runs {runs.start}-{runs.stop - 1}: {len(kept)} lanes resumed from {partial}")
         todo.append((path, runs, partial, kept))
     compiled = None
-    # The first chunk's programs compile (10-25 s on a GPU) while the tasks are drawn
+    # The first chunk's programs compile (20-25 s on a GPU) while the tasks are drawn
     # and the inputs built; jax's cache then serves simulate(). (A chunk whose partial
     # file holds every lane simulates nothing.)
     left = [(r, len(r) * len(bounds) - len(k)) for _, r, _, k in todo]
