@@ -8,8 +8,8 @@
 - fused: ``simulate._run_chunk``, one program, a scan over the checks (the library's);
 - split, flat: per check the batched check and the batched plant period as two
   programs over flat leaf lists, called from a host loop (``edcc4e1``'s accelerator
-  path, deleted from the library in session 7: unmeasured on a GPU, and here 1.5x the
-  fused chunk's time per check);
+  path, deleted from the library in session 7: unmeasured on a GPU, and here 1.2-1.5x
+  the fused chunk's time per check);
 - split, pytrees: the same two programs taking the pytrees themselves (``f05d20d``),
   whose MJX dataclasses flatten in Python at every call (on an H100, 2.85 ms per check
   more than the fused chunk: ``benchmarks/RESULTS.md`` item 15).
@@ -42,36 +42,37 @@ from rssm_jax.config import load_config  # noqa: E402
 from rssm_jax.robot import panda  # noqa: E402
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
-def _check_tree(sup, q, qd, k0, j, inputs, nominal, cfg):
+def _check_lanes(sup, q, qd, k0, j, inputs, nominal, cfg):
+    """Every lane's check k0[l] + j: the new SupervisorState."""
     return jax.vmap(lambda s, a, b, k, i: sim._check(s, a, b, k + j, i, nominal, cfg))(
         sup, q, qd, k0, inputs)
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
-def _period_tree(data, acc, sup, k0, j, inputs, fields, nominal, pl, cfg):
+def _period_lanes(data, acc, sup, k0, j, inputs, fields, nominal, pl, cfg):
+    """Every lane's plant period after that check: (data, acc)."""
     return jax.vmap(lambda d, a, s, k, i, f: sim._period(d, a, s, k + j, i, f, nominal, pl, cfg))(
-        data, acc, sup, k0, inputs, fields)
+        data, acc, sup, k0, inputs, fields)[0]
 
 
-@functools.lru_cache(maxsize=None)
+_check_tree = jax.jit(_check_lanes, static_argnames=("cfg",))
+_period_tree = jax.jit(_period_lanes, static_argnames=("cfg",))
+
+
+@functools.cache
 def _flat_programs(state_def, sup_def, const_def, cfg):
     """The two programs over flat lists of leaves (jit flattens a list in C++)."""
 
     def check(state, sup, k0, j, const):
         data, _ = jax.tree.unflatten(state_def, state)
         inputs, _, nominal, _ = jax.tree.unflatten(const_def, const)
-        new = jax.vmap(lambda s, a, b, k, i: sim._check(s, a, b, k + j, i, nominal, cfg))(
-            jax.tree.unflatten(sup_def, sup), data.qpos, data.qvel, k0, inputs)
+        new = _check_lanes(jax.tree.unflatten(sup_def, sup), data.qpos, data.qvel, k0, j,
+                           inputs, nominal, cfg)
         return jax.tree.leaves(new)
 
     def period(state, sup, k0, j, const):
         data, acc = jax.tree.unflatten(state_def, state)
-        inputs, fields, nominal, pl = jax.tree.unflatten(const_def, const)
-        (data, acc), _ = jax.vmap(
-            lambda d, a, s, k, i, f: sim._period(d, a, s, k + j, i, f, nominal, pl, cfg)
-        )(data, acc, jax.tree.unflatten(sup_def, sup), k0, inputs, fields)
-        return jax.tree.leaves((data, acc))
+        return jax.tree.leaves(_period_lanes(data, acc, jax.tree.unflatten(sup_def, sup), k0,
+                                             j, *jax.tree.unflatten(const_def, const), cfg))
 
     return jax.jit(check), jax.jit(period)
 
@@ -97,7 +98,7 @@ def main(argv=None):
         data, sup, acc = carry
         for j in steps:
             sup = _check_tree(sup, data.qpos, data.qvel, k0, j, inp, nom, simcfg)
-            (data, acc), _ = _period_tree(data, acc, sup, k0, j, inp, fields, nom, pl, simcfg)
+            data, acc = _period_tree(data, acc, sup, k0, j, inp, fields, nom, pl, simcfg)
         return data, sup, acc
 
     const, const_def = jax.tree.flatten((inp, fields, nom, pl))

@@ -6,7 +6,7 @@
 #   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
 #   bash benchmarks/gpu.sh solver table1               # issue 6: solve paths, make table1
 #   bash benchmarks/gpu.sh robustness
-#   bash benchmarks/gpu.sh checkloop table1                 # the split check loop, its study
+#   bash benchmarks/gpu.sh checkloop table1            # the chunk against two split loops; Table 1
 # Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_SOLVER, T_LOOP, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
 # STUDY_ARGS: extra CLI arguments of the studies (e.g. --chunk-runs 50).
 set -uo pipefail

@@ -371,8 +371,8 @@ def _init(pl, nominal, cfg, inp):
     n = nominal.n
     acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf),
                jnp.full((), jnp.inf))
-    # Strong dtypes everywhere, so the chunk compiles once (a weakly typed
-    # leaf in the first carry would make the second call retrace).
+    # Strong dtypes everywhere, so the chunk compiles once (a weakly typed leaf in the
+    # first carry would make the second call retrace).
     strong = lambda x: jax.lax.convert_element_type(x, x.dtype)
     return fields, jax.tree.map(strong, (data, sup, acc))
 
