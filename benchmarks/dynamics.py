@@ -28,7 +28,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rssm_jax.dynamics import METHODS, friction, ia_rnea, rnea  # noqa: E402
-from rssm_jax.robot import Uncertainty, from_mjcf, panda, param_box, sample_params, to_mjcf  # noqa: E402
+from rssm_jax.io import from_mjcf, to_mjcf  # noqa: E402
+from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
 from rssm_jax.study import git_commit  # noqa: E402
 
 SKEW = os.path.join(os.path.dirname(__file__), "..", "tests", "test_robot.py")

@@ -13,6 +13,7 @@ from rssm_jax import (  # noqa: E402
     geometry,
     human,
     interval,
+    io,
     plant,
     robot,
     safety,
@@ -32,15 +33,14 @@ from rssm_jax.geometry import (  # noqa: E402
 )
 from rssm_jax.human import HumanConfig, human_capsules  # noqa: E402
 from rssm_jax.interval import Interval  # noqa: E402
+from rssm_jax.io import from_mjcf, from_urdf, load_robot, to_mjcf  # noqa: E402
 from rssm_jax.robot import (  # noqa: E402
     ParamBox,
     RobotModel,
     Uncertainty,
-    from_mjcf,
     panda,
     param_box,
     sample_params,
-    to_mjcf,
 )
 from rssm_jax.safety import SafetyConfig, clearance, danger, zone_radii, zone_terms  # noqa: E402
 from rssm_jax.simulate import RunInputs, RunMetrics, SimConfig  # noqa: E402
@@ -84,13 +84,16 @@ __all__ = [
     "danger",
     "dynamics",
     "from_mjcf",
+    "from_urdf",
     "geometry",
     "human",
     "human_capsules",
     "ia_rnea",
     "interval",
     "joint_frames",
+    "io",
     "joint_state",
+    "load_robot",
     "make_path",
     "nominal_timing",
     "pairwise_distance",

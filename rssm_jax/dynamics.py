@@ -3,7 +3,8 @@
 Conventions (DESIGN.md §3): joint frames of :class:`~rssm_jax.robot.RobotModel`, revolute
 joints about local z, gravity ``robot.gravity`` in the base frame, friction
 ``τ_f = fv q̇ + fc sign(q̇)`` (the Coulomb term is the set [-fc, fc] at q̇ = 0 in the
-interval versions).
+interval versions), and, where the robot has it, the rotor inertia ``armature q̈`` of
+each joint (MuJoCo's ``armature``, Pinocchio's ``model.armature``).
 
 The recursions are written once over "generic" operands: every kinematic and dynamic
 quantity may be a real array or an :class:`~rssm_jax.interval.Interval`, so the same code
@@ -286,10 +287,14 @@ def _bary_tau(robot, pi, q, qd, qdd):
 
 def rnea(robot: RobotModel, q, qd, qdd) -> jax.Array:
     """Joint torques (n,) N m of ``robot`` at state (q, q̇, q̈), each (n,): gravity,
-    inertial and Coriolis terms by the Newton-Euler recursion plus friction."""
+    inertial and Coriolis terms by the Newton-Euler recursion, the rotor inertia and
+    friction."""
     q, qd, qdd = (jnp.asarray(x, dtype=jnp.result_type(x, float)) for x in (q, qd, qdd))
     _check_state(robot, q, qd, qdd)
-    return _bary_tau(robot, _pi_of(robot), q, qd, qdd) + friction(robot, qd)
+    tau = _bary_tau(robot, _pi_of(robot), q, qd, qdd)
+    if robot.armature is not None:
+        tau = tau + robot.armature * qdd
+    return tau + friction(robot, qd)
 
 
 def regressor(robot: RobotModel, q, qd, qdd):
@@ -468,8 +473,8 @@ def ia_rnea(box: ParamBox, q, qd, qdd, method: str = "regressor") -> Interval:
 
     q, qd, qdd: (n,) arrays or Intervals (then every state in the boxes is covered).
     method: "naive" (the paper's IA-RNEA), "barycentric" or "regressor" (tightest; the
-    hull over the (m, c, I_c) box to O(r²) in the CoM radius, for point states). Friction
-    over its box is included.
+    hull over the (m, c, I_c) box to O(r²) in the CoM radius, for point states). The
+    armature and friction over their boxes are included.
     """
     if method not in METHODS:
         raise ValueError(f"ia_rnea: method must be one of {METHODS}, got {method!r}")
@@ -484,4 +489,7 @@ def ia_rnea(box: ParamBox, q, qd, qdd, method: str = "regressor") -> Interval:
         tau = _bary_tau(robot, box.pi, q, qd, qdd)
     else:
         tau = _regressor_tau(box, q, qd, qdd)
-    return iv.as_interval(tau) + ia_friction(box.fv, box.fc, qd)
+    tau = iv.as_interval(tau)
+    if box.armature is not None:
+        tau = tau + _m(box.armature, qdd)
+    return tau + ia_friction(box.fv, box.fc, qd)

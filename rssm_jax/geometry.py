@@ -8,7 +8,7 @@ gradients see no NaN in any degenerate case (zero-length, parallel, crossing seg
 
 Forward kinematics uses the joint frames of :class:`~rssm_jax.robot.RobotModel`: joint
 frame ``i`` (0-based) is frame ``i-1`` · (rot[i], pos[i]) · Rz(q_i), frame ``-1`` the base;
-its origin is MuJoCo's ``xpos`` of body ``link{i+1}`` in :func:`~rssm_jax.robot.to_mjcf`.
+its origin is MuJoCo's ``xpos`` of body ``link{i+1}`` in :func:`~rssm_jax.io.to_mjcf`.
 All positions are in the base frame, in metres.
 
 Every function is single-sample; the geometric ones also broadcast over leading axes.

@@ -1,9 +1,11 @@
 """The MuJoCo MJX plant: the "true" robot of each run, computed-torque control, 1 kHz steps.
 
-The plant is the MJCF of :func:`~rssm_jax.robot.to_mjcf` on MJX. Each run's true
+The plant is the MJCF of :func:`~rssm_jax.io.to_mjcf` on MJX. Each run's true
 parameters (a RobotModel drawn by ``sample_params``) enter through the batched model
 fields ``body_mass``, ``body_ipos``, ``body_inertia`` (principal moments) and
-``body_iquat`` of the link bodies and the payload body; everything else is shared.
+``body_iquat`` of the link bodies and the payload body, and ``dof_armature`` where the
+robot has rotor inertia; everything else is shared. The model's joint damping and
+frictionloss are zeroed: the plant applies each run's own friction itself.
 
 True friction is applied as a generalised force ``qfrc_applied = −(fv q̇ + fc tanh(q̇/ε))``:
 the Coulomb sign is smoothed over ``ε`` (default 0.05 rad/s) because an explicit 1 kHz step
@@ -35,7 +37,8 @@ import numpy as np
 from mujoco import mjx
 
 from rssm_jax.dynamics import friction, rnea
-from rssm_jax.robot import RobotModel, to_mjcf
+from rssm_jax.io import to_mjcf
+from rssm_jax.robot import RobotModel
 
 __all__ = ["PlantConfig", "Plant", "make_plant", "run_fields", "control", "step"]
 
@@ -79,6 +82,8 @@ def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
     m = mujoco.MjModel.from_xml_string(to_mjcf(nominal, timestep=cfg.dt))
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # see the module docstring
+    m.dof_damping[:] = 0.0  # friction is applied as qfrc_applied (module docstring)
+    m.dof_frictionloss[:] = 0.0
     links = tuple(
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link{i + 1}") for i in range(nominal.n)
     )
@@ -125,7 +130,10 @@ def run_fields(plant: Plant, robot: RobotModel) -> dict:
     dp, qp = _principal(robot.payload_inertia)
     inertia = mx.body_inertia.at[links].set(d).at[plant.payload].set(dp)
     iquat = mx.body_iquat.at[links].set(quat).at[plant.payload].set(qp)
-    return dict(body_mass=mass, body_ipos=ipos, body_inertia=inertia, body_iquat=iquat)
+    fields = dict(body_mass=mass, body_ipos=ipos, body_inertia=inertia, body_iquat=iquat)
+    if robot.armature is not None:  # the chain's hinges are the model's dofs 0..n-1
+        fields["dof_armature"] = robot.armature
+    return fields
 
 
 def control(nominal: RobotModel, cfg: PlantConfig, q, qd, q_ref, qd_ref, qdd_ref):

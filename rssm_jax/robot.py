@@ -1,4 +1,4 @@
-"""Robot models: the Panda of the paper's Table A1, MJCF import/export, parameter boxes.
+"""Robot models: the Panda of the paper's Table A1, validated building, parameter boxes.
 
 A :class:`RobotModel` is a serial chain of ``n`` revolute joints. Joint frame ``i`` sits at
 the joint axis with its z-axis along it; its pose in frame ``i-1`` (frame ``-1`` is the
@@ -18,8 +18,6 @@ consistent robot inside that box.
 from __future__ import annotations
 
 import dataclasses
-import os
-import xml.etree.ElementTree as ET
 
 import jax
 import jax.numpy as jnp
@@ -33,9 +31,8 @@ __all__ = [
     "Uncertainty",
     "ParamBox",
     "panda",
+    "build_model",
     "from_mdh",
-    "from_mjcf",
-    "to_mjcf",
     "param_box",
     "sample_params",
     "inertial_pi",
@@ -67,6 +64,8 @@ class RobotModel:
       payload_inertia: (3, 3) about its CoM, flange axes.
       tool_pos: (3,) the tool point in the flange frame (m).
       gravity: (3,) gravity in the base frame (m/s²).
+      armature: (n,) rotor inertia reflected to each joint (kg m², τ += armature q̈), or
+        None for a chain without it (its programs are then those of the rigid links alone).
       name: static label.
     """
 
@@ -88,6 +87,7 @@ class RobotModel:
     payload_inertia: jax.Array
     tool_pos: jax.Array
     gravity: jax.Array
+    armature: jax.Array | None = None
     name: str = _static(default="robot")
 
     @property
@@ -104,6 +104,7 @@ class Uncertainty:
 
     mass, inertia: relative half-width on each link mass and each inertia element.
     com: relative half-width on each CoM coordinate. friction: on fv and fc.
+    armature: on each joint's rotor inertia (a robot without armature ignores it).
     payload_mass: (lo, hi) kg. payload_com: (3,) payload CoM in the flange frame (m).
     payload_radius_of_gyration: k (m); payload inertia m k² about its CoM (isotropic).
     A relative bound b gives the box x ± b|x| elementwise.
@@ -113,12 +114,13 @@ class Uncertainty:
     com: float = 0.025
     inertia: float = 0.05
     friction: float = 0.10
+    armature: float = 0.05
     payload_mass: tuple[float, float] = (0.0, 0.0)
     payload_com: tuple[float, float, float] = (0.0, 0.0, 0.05)
     payload_radius_of_gyration: float = 0.05
 
     def __post_init__(self):
-        for f in ("mass", "com", "inertia", "friction"):
+        for f in ("mass", "com", "inertia", "friction", "armature"):
             v = getattr(self, f)
             if not (np.isfinite(v) and 0.0 <= v < 1.0):
                 raise ValueError(f"Uncertainty.{f} = {v!r}: need a relative bound in [0, 1)")
@@ -138,7 +140,7 @@ class Uncertainty:
     @staticmethod
     def none() -> Uncertainty:
         """No uncertainty and no payload: the nominal model as a degenerate box."""
-        return Uncertainty(mass=0.0, com=0.0, inertia=0.0, friction=0.0)
+        return Uncertainty(mass=0.0, com=0.0, inertia=0.0, friction=0.0, armature=0.0)
 
 
 @jax.tree_util.register_dataclass
@@ -153,6 +155,7 @@ class ParamBox:
     pi: Interval (n, 10) barycentric parameters (m, m c, I_O) of each link about its
       joint origin, payload merged into the last link: a sound enclosure of their image
       over the (m, c, I_c) box. Order: m, hx, hy, hz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz.
+    armature: Interval (n,) kg m², or None where the nominal robot has no armature.
     """
 
     nominal: RobotModel
@@ -165,6 +168,7 @@ class ParamBox:
     payload_com: jax.Array
     payload_gyration: jax.Array
     pi: Interval
+    armature: Interval | None = None
 
 
 # --------------------------------------------------------------------------------------
@@ -317,8 +321,9 @@ def _check_shape(name, x, shape):
     return x
 
 
-def from_mdh(
-    mdh,
+def build_model(
+    rot,
+    pos,
     mass,
     com,
     inertia,
@@ -328,23 +333,39 @@ def from_mdh(
     qd_max,
     q_lo,
     q_hi,
-    flange=None,
+    flange_rot=None,
+    flange_pos=None,
     tool_pos=(0.0, 0.0, 0.0),
     gravity=(0.0, 0.0, -9.81),
+    armature=None,
+    payload=None,
     name: str = "robot",
+    joint_names=None,
 ) -> RobotModel:
-    """A RobotModel from modified DH rows (α_{i-1}, a_{i-1}, d_i, θ_i offset), n × 4.
+    """A validated RobotModel from joint-frame transforms and link parameters (numpy-like).
 
+    rot (n, 3, 3), pos (n, 3): joint frame i at q_i = 0 in frame i-1 (see RobotModel).
     inertia: (n, 3, 3) or (n, 6) as (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) about the CoM.
-    flange: an optional MDH row for the flange frame (no joint). Validates every input.
+    armature: (n,) kg m² or None; an all-zero armature is None (the same dynamics).
+    payload: (mass, com (3,), inertia (3, 3)) in the flange frame, or None (no payload).
+    joint_names: (n,) names used in the messages (default joint1..joint<n>).
+
+    Raises ValueError naming the field and joint for a wrong shape, a non-finite value,
+    a negative mass or friction, a limit <= 0, an empty joint range, or a link inertia
+    that is not symmetric positive semi-definite with the triangle inequality.
     """
-    mdh = np.asarray(mdh, dtype=float)
-    if mdh.ndim != 2 or mdh.shape[1] != 4 or mdh.shape[0] < 1:
-        raise ValueError(f"mdh: expected shape (n, 4), got {mdh.shape}")
-    n = mdh.shape[0]
+    rot = np.asarray(rot, dtype=float)
+    if rot.ndim != 3 or rot.shape[1:] != (3, 3) or rot.shape[0] < 1:
+        raise ValueError(f"rot: expected shape (n, 3, 3), got {rot.shape}")
+    n = rot.shape[0]
+    names = list(joint_names) if joint_names is not None else [f"joint{i + 1}" for i in range(n)]
+
+    def at(mask):
+        return [names[i] for i in np.flatnonzero(mask)]
+
     mass = _check_shape("mass", mass, (n,))
     if np.any(mass < 0):
-        raise ValueError(f"mass: link masses must be >= 0 kg, got {mass.tolist()}")
+        raise ValueError(f"mass: link masses must be >= 0 kg, got {at(mass < 0)}")
     com = _check_shape("com", com, (n, 3))
     inertia = np.asarray(inertia, dtype=float)
     if inertia.shape == (n, 6):
@@ -355,43 +376,67 @@ def from_mdh(
     ok = is_physically_consistent(mass, inertia, 1e-12)
     if not np.all(ok):
         raise ValueError(
-            f"inertia: links {np.flatnonzero(~ok).tolist()} are not physically consistent "
+            f"inertia: the links of joints {at(~ok)} are not physically consistent "
             "(need positive semi-definite, principal moments obeying the triangle inequality)"
         )
     vals = {}
     for key, v in dict(fv=fv, fc=fc, tau_max=tau_max, qd_max=qd_max).items():
         v = _check_shape(key, v, (n,))
-        if np.any(v < 0) or (key in ("tau_max", "qd_max") and np.any(v <= 0)):
-            raise ValueError(f"{key}: must be {'> 0' if 'max' in key else '>= 0'}, got {v}")
+        bad = v <= 0 if key in ("tau_max", "qd_max") else v < 0
+        if np.any(bad):
+            raise ValueError(
+                f"{key}: must be {'> 0' if 'max' in key else '>= 0'} at joints {at(bad)}, "
+                f"got {v[bad].tolist()}"
+            )
         vals[key] = v
     q_lo = _check_shape("q_lo", q_lo, (n,))
     q_hi = _check_shape("q_hi", q_hi, (n,))
     if np.any(q_lo > q_hi):
-        raise ValueError(f"q_lo > q_hi at joints {np.flatnonzero(q_lo > q_hi).tolist()}")
-    Rs, ps = zip(*(_mdh_transform(*row) for row in mdh), strict=True)
-    if flange is None:
-        fR, fp = np.eye(3), np.zeros(3)
-    else:
-        fR, fp = _mdh_transform(*np.asarray(flange, dtype=float))
+        raise ValueError(f"q_lo > q_hi at joints {at(q_lo > q_hi)}")
+    if armature is not None:
+        armature = _check_shape("armature", armature, (n,))
+        if np.any(armature < 0):
+            raise ValueError(f"armature: must be >= 0 kg m² at joints {at(armature < 0)}")
+        armature = armature if np.any(armature) else None
+    pm, pc, pI = (0.0, np.zeros(3), np.zeros((3, 3))) if payload is None else payload
+    fR = np.eye(3) if flange_rot is None else flange_rot
+    fp = np.zeros(3) if flange_pos is None else flange_pos
     host = dict(
-        rot=np.stack(Rs),
-        pos=np.stack(ps),
+        rot=rot,
+        pos=_check_shape("pos", pos, (n, 3)),
         mass=mass,
         com=com,
         inertia=inertia,
         **vals,
         q_lo=q_lo,
         q_hi=q_hi,
-        flange_rot=fR,
-        flange_pos=fp,
-        payload_mass=np.float64(0.0),
-        payload_com=np.zeros(3),
-        payload_inertia=np.zeros((3, 3)),
+        flange_rot=_check_shape("flange_rot", fR, (3, 3)),
+        flange_pos=_check_shape("flange_pos", fp, (3,)),
+        payload_mass=np.float64(pm),
+        payload_com=_check_shape("payload_com", pc, (3,)),
+        payload_inertia=_check_shape("payload_inertia", pI, (3, 3)),
         tool_pos=_check_shape("tool_pos", tool_pos, (3,)),
         gravity=_check_shape("gravity", gravity, (3,)),
+        armature=armature,
     )
-    # device_put, not jnp.asarray: no op to compile (on a GPU each compiled ~50 ms).
+    # device_put, not jnp.asarray: no op to compile (on a GPU each would be a program).
     return RobotModel(**jax.device_put(host), name=name)
+
+
+def from_mdh(mdh, *args, flange=None, **kw) -> RobotModel:
+    """A RobotModel from modified DH rows (α_{i-1}, a_{i-1}, d_i, θ_i offset), n × 4.
+
+    flange: an optional MDH row for the flange frame (no joint). The other arguments are
+    :func:`build_model`'s after ``rot, pos`` (mass, com, inertia, fv, fc, tau_max,
+    qd_max, q_lo, q_hi, and the keywords).
+    """
+    mdh = np.asarray(mdh, dtype=float)
+    if mdh.ndim != 2 or mdh.shape[1] != 4 or mdh.shape[0] < 1:
+        raise ValueError(f"mdh: expected shape (n, 4), got {mdh.shape}")
+    Rs, ps = zip(*(_mdh_transform(*row) for row in mdh), strict=True)
+    if flange is not None:
+        kw["flange_rot"], kw["flange_pos"] = _mdh_transform(*np.asarray(flange, dtype=float))
+    return build_model(np.stack(Rs), np.stack(ps), *args, **kw)
 
 
 def panda(tool_length: float = 0.0) -> RobotModel:
@@ -433,7 +478,8 @@ def param_box(robot: RobotModel, unc: Uncertainty) -> ParamBox:
     """The box of dynamic parameters of paper Sect. 4.1 around ``robot``.
 
     Link masses, CoM coordinates and inertia elements (about the CoM) get ±unc.mass,
-    ±unc.com, ±unc.inertia relative to nominal; fv and fc ±unc.friction; the payload
+    ±unc.com, ±unc.inertia relative to nominal; fv and fc ±unc.friction; the armature
+    ±unc.armature (kept >= 0); the payload
     mass is [lo, hi] kg at ``unc.payload_com`` (flange frame) with inertia m k². The
     barycentric box ``pi`` encloses the image of that box (outward rounded).
     """
@@ -452,7 +498,11 @@ def param_box(robot: RobotModel, unc: Uncertainty) -> ParamBox:
     pi_payload = _payload_pi(robot, pm, pc, k)
     pi_last = pi[-1] + pi_payload
     pi = Interval(pi.lo.at[-1].set(pi_last.lo), pi.hi.at[-1].set(pi_last.hi))
-    return ParamBox(robot, mass, com, inertia, fv, fc, pm, pc, k, pi)
+    arm = None
+    if robot.armature is not None:
+        arm = _rel_box(robot.armature, unc.armature)
+        arm = Interval(jnp.maximum(arm.lo, 0.0), arm.hi)
+    return ParamBox(robot, mass, com, inertia, fv, fc, pm, pc, k, pi, arm)
 
 
 def _payload_pi(robot: RobotModel, mass, com_f, k):
@@ -473,7 +523,8 @@ def sample_params(key: jax.Array, box: ParamBox, tries: int = 16) -> RobotModel:
     link's inertia is redrawn (up to ``tries`` candidates, vectorised) until it is
     positive definite and obeys the triangle inequality; the nominal inertia, which
     ``from_mdh`` checked, is the fallback. The payload mass is uniform in its interval,
-    with inertia m k² about its CoM. jit- and vmap-compatible.
+    with inertia m k² about its CoM; the armature uniform in its box. jit- and
+    vmap-compatible.
     """
     nom = box.nominal
     k_m, k_c, k_i, k_v, k_f, k_p = jax.random.split(key, 6)
@@ -489,6 +540,8 @@ def sample_params(key: jax.Array, box: ParamBox, tries: int = 16) -> RobotModel:
     pick = jnp.take_along_axis(cand, first[None, :, None, None], axis=0)[0]
     inertia = jnp.where(any_ok[:, None, None], pick, nom.inertia)
     pm = _uniform(k_p, box.payload_mass)
+    # A key of its own, so robots without armature draw exactly what they drew before.
+    arm = None if box.armature is None else _uniform(jax.random.fold_in(key, 6), box.armature)
     return nom.replace(
         mass=mass,
         com=com,
@@ -498,306 +551,5 @@ def sample_params(key: jax.Array, box: ParamBox, tries: int = 16) -> RobotModel:
         payload_mass=pm,
         payload_com=box.payload_com,
         payload_inertia=pm * box.payload_gyration**2 * jnp.eye(3),
+        armature=arm,
     )
-
-
-# --------------------------------------------------------------------------------------
-# MJCF export and import
-# --------------------------------------------------------------------------------------
-
-
-def _quat_from_mat(R):
-    """(w, x, y, z) of a rotation matrix (numpy)."""
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=float).reshape(9))
-    return q
-
-
-def _fmt(v):
-    return " ".join(repr(float(x)) for x in np.ravel(v))
-
-
-def _inertia_attr(I):
-    # MuJoCo rejects a zero fullinertia but takes a zero diaginertia (a massless body).
-    if not np.any(I):
-        return {"diaginertia": "0 0 0"}
-    return {"fullinertia": _fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}
-
-
-def to_mjcf(robot: RobotModel, timestep: float = 0.001) -> str:
-    """An MJCF model of ``robot`` that MuJoCo compiles, for the MJX plant and the oracles.
-
-    Bodies ``link1..linkN`` nest along the chain with hinge joints ``joint1..`` about their
-    local z (armature and damping 0, so ``mj_inverse`` is the rigid-body inverse dynamics),
-    one torque motor per joint limited to ±tau_max, a body ``payload`` on the flange, sites
-    ``flange`` and ``tool``. Friction, velocity limits and the name travel in ``<custom>``
-    numerics, so ``from_mjcf(to_mjcf(r))`` gives back ``r``. Contacts are disabled.
-    """
-    r = jax.tree.map(np.asarray, robot)
-    n = r.mass.shape[0]
-    root = ET.Element("mujoco", model=robot.name)
-    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    opt = ET.SubElement(root, "option", timestep=repr(float(timestep)), gravity=_fmt(r.gravity))
-    ET.SubElement(opt, "flag", contact="disable")
-    custom = ET.SubElement(root, "custom")
-    for key in ("fv", "fc", "qd_max"):
-        ET.SubElement(custom, "numeric", name=f"rssm_{key}", data=_fmt(getattr(r, key)))
-    ET.SubElement(custom, "numeric", name="rssm_tool_pos", data=_fmt(r.tool_pos))
-    world = ET.SubElement(root, "worldbody")
-    parent = world
-    for i in range(n):
-        body = ET.SubElement(
-            parent,
-            "body",
-            name=f"link{i + 1}",
-            pos=_fmt(r.pos[i]),
-            quat=_fmt(_quat_from_mat(r.rot[i])),
-        )
-        ET.SubElement(
-            body,
-            "joint",
-            name=f"joint{i + 1}",
-            type="hinge",
-            axis="0 0 1",
-            range=_fmt([r.q_lo[i], r.q_hi[i]]),
-            armature="0",
-            damping="0",
-        )
-        ET.SubElement(
-            body,
-            "inertial",
-            pos=_fmt(r.com[i]),
-            mass=repr(float(r.mass[i])),
-            **_inertia_attr(r.inertia[i]),
-        )
-        parent = body
-    flange = ET.SubElement(
-        parent,
-        "body",
-        name="flange",
-        pos=_fmt(r.flange_pos),
-        quat=_fmt(_quat_from_mat(r.flange_rot)),
-    )
-    ET.SubElement(flange, "site", name="flange", pos="0 0 0", size="0.005")
-    ET.SubElement(flange, "site", name="tool", pos=_fmt(r.tool_pos), size="0.005")
-    payload = ET.SubElement(flange, "body", name="payload", pos="0 0 0")
-    ET.SubElement(
-        payload,
-        "inertial",
-        pos=_fmt(r.payload_com),
-        mass=repr(float(r.payload_mass)),
-        **_inertia_attr(r.payload_inertia),
-    )
-    act = ET.SubElement(root, "actuator")
-    for i in range(n):
-        lim = float(r.tau_max[i])
-        ET.SubElement(
-            act,
-            "motor",
-            name=f"motor{i + 1}",
-            joint=f"joint{i + 1}",
-            gear="1",
-            ctrlrange=_fmt([-lim, lim]),
-            forcerange=_fmt([-lim, lim]),
-        )
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode")
-
-
-def _load_mjcf(xml_or_path):
-    import mujoco
-
-    if isinstance(xml_or_path, os.PathLike) or (
-        isinstance(xml_or_path, str) and not xml_or_path.lstrip().startswith("<")
-    ):
-        path = os.fspath(xml_or_path)
-        if not os.path.exists(path):
-            raise FileNotFoundError(f"from_mjcf: no such file: {path}")
-        return mujoco.MjModel.from_xml_path(path)
-    return mujoco.MjModel.from_xml_string(xml_or_path)
-
-
-def from_mjcf(
-    xml_or_path,
-    tool_site: str | None = None,
-    payload_body: str = "payload",
-    flange_site: str = "flange",
-) -> RobotModel:
-    """A RobotModel from an MJCF serial chain of hinge joints (any axes and orientations).
-
-    Each moving body carries exactly one hinge; bodies without joints are welded to their
-    parent link (their inertia merged in), except the one named ``payload_body``, which
-    becomes the payload. Joint frames are put at the hinge anchor with z along its axis.
-    The flange is the site ``flange_site`` if present (else the last joint frame), the
-    tool point the site ``tool_site`` (default ``"tool"`` if present, else the flange).
-    Torque limits come from the joint's motor ``forcerange``/``ctrlrange`` (or
-    ``actuatorfrcrange``), friction and velocity limits from ``rssm_*`` custom numerics
-    when present (else zero friction and 2.0 rad/s). Raises on ball, slide or free joints,
-    on branching chains and on bodies with more than one joint.
-    """
-    import mujoco
-
-    m = _load_mjcf(xml_or_path)
-    d = mujoco.MjData(m)
-    mujoco.mj_kinematics(m, d)  # q = qpos0; the chain's rest pose defines q = 0
-    names = {
-        int(mujoco.mjtJoint.mjJNT_FREE): "free",
-        int(mujoco.mjtJoint.mjJNT_BALL): "ball",
-        int(mujoco.mjtJoint.mjJNT_SLIDE): "slide",
-    }
-    for j in range(m.njnt):
-        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
-            jname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
-            raise ValueError(
-                f"from_mjcf: joint '{jname}' is a {names[int(m.jnt_type[j])]} joint; "
-                "only hinge joints are supported"
-            )
-    if np.any(m.qpos0 != 0):
-        raise ValueError("from_mjcf: joints with a non-zero reference (qpos0/ref) are unsupported")
-    if m.njnt == 0:
-        raise ValueError("from_mjcf: the model has no joints")
-    pay_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, payload_body)
-    # The chain: bodies with a joint, each the descendant of the previous one.
-    link_of_body = np.full(m.nbody, -1)
-    chain = []
-    for b in range(1, m.nbody):
-        nj = m.body_jntnum[b]
-        parent_link = link_of_body[m.body_parentid[b]]
-        if nj > 1:
-            bname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
-            raise ValueError(f"from_mjcf: body '{bname}' has {nj} joints; need at most one")
-        if nj == 1:
-            if len(chain) and parent_link != len(chain) - 1:
-                bname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
-                raise ValueError(
-                    f"from_mjcf: body '{bname}' branches the chain; need a serial chain"
-                )
-            if not len(chain) and parent_link != -1:
-                raise ValueError("from_mjcf: unexpected chain structure")
-            chain.append(b)
-            link_of_body[b] = len(chain) - 1
-        else:
-            link_of_body[b] = parent_link
-    n = len(chain)
-    # World frames of the joint frames at q = 0.
-    W_R, W_p = [], []
-    for b in chain:
-        j = m.body_jntadr[b]
-        axis = d.xaxis[j] / np.linalg.norm(d.xaxis[j])
-        W_R.append(_frame_with_z(axis, d.xmat[b].reshape(3, 3)))
-        W_p.append(d.xanchor[j].copy())
-    rot, pos = [], []
-    prev_R, prev_p = np.eye(3), np.zeros(3)
-    for R, p in zip(W_R, W_p, strict=True):
-        rot.append(prev_R.T @ R)
-        pos.append(prev_R.T @ (p - prev_p))
-        prev_R, prev_p = R, p
-    # Link inertias: every body welded to a link, in that link's joint frame.
-    pis = np.zeros((n, 10))
-    pay = (0.0, np.zeros(3), np.zeros((3, 3)))
-    for b in range(1, m.nbody):
-        li = link_of_body[b]
-        if li < 0:
-            continue
-        R, p = W_R[li], W_p[li]
-        c = R.T @ (d.xipos[b] - p)
-        Rb = R.T @ d.ximat[b].reshape(3, 3)
-        Ic = Rb @ np.diag(m.body_inertia[b]) @ Rb.T
-        if b == pay_id:
-            pay = (float(m.body_mass[b]), c, Ic)
-            continue
-        if m.body_mass[b] == 0 and not np.any(m.body_inertia[b]):
-            continue
-        pis[li] += np.asarray(
-            inertial_pi(jnp.asarray(m.body_mass[b]), jnp.asarray(c), jnp.asarray(Ic))
-        )
-    mass, com, inertia = (np.asarray(x) for x in pi_to_inertial(jnp.asarray(pis)))
-    # Flange and tool.
-    fR, fp = np.eye(3), np.zeros(3)
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, flange_site)
-    R_last, p_last = W_R[-1], W_p[-1]
-    if sid >= 0:
-        fR = R_last.T @ d.site_xmat[sid].reshape(3, 3)
-        fp = R_last.T @ (d.site_xpos[sid] - p_last)
-    tool_pos = np.zeros(3)
-    tname = tool_site if tool_site is not None else "tool"
-    tid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tname)
-    if tid >= 0:
-        tool_pos = fR.T @ (R_last.T @ (d.site_xpos[tid] - p_last) - fp)
-    elif tool_site is not None:
-        raise ValueError(f"from_mjcf: no site named '{tool_site}'")
-    pm, pc, pI = pay
-    if pay_id >= 0:  # payload CoM and inertia from the last joint frame into the flange frame
-        pc = fR.T @ (pc - fp)
-        pI = fR.T @ pI @ fR
-    # Limits and friction.
-    jids = [m.body_jntadr[b] for b in chain]
-    tau_max = np.full(n, np.inf)
-    for a in range(m.nu):
-        j = m.actuator_trnid[a, 0]
-        if j in jids:
-            k = jids.index(j)
-            gear = abs(m.actuator_gear[a, 0])
-            lims = []
-            if m.actuator_forcelimited[a]:
-                lims.append(np.max(np.abs(m.actuator_forcerange[a])))
-            if m.actuator_ctrllimited[a]:
-                lims.append(gear * np.max(np.abs(m.actuator_ctrlrange[a])))
-            if lims:
-                tau_max[k] = min(tau_max[k], min(lims))
-    for k, j in enumerate(jids):
-        if m.jnt_actfrclimited[j]:
-            tau_max[k] = min(tau_max[k], np.max(np.abs(m.jnt_actfrcrange[j])))
-    if np.any(~np.isfinite(tau_max)):
-        missing = [k + 1 for k in range(n) if not np.isfinite(tau_max[k])]
-        raise ValueError(
-            f"from_mjcf: joints {missing} have no torque limit (motor force/ctrl range)"
-        )
-    q_lo = np.array([m.jnt_range[j, 0] if m.jnt_limited[j] else -np.pi for j in jids])
-    q_hi = np.array([m.jnt_range[j, 1] if m.jnt_limited[j] else np.pi for j in jids])
-
-    def numeric(name, default):
-        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
-        if nid < 0:
-            return default
-        adr, size = m.numeric_adr[nid], m.numeric_size[nid]
-        return np.array(m.numeric_data[adr : adr + size])
-
-    if tool_site is None and tid < 0:
-        tool_pos = numeric("rssm_tool_pos", tool_pos)
-    model_name = bytes(m.names[: m.names.index(b"\0")]).decode()  # the model name leads names
-    return RobotModel(
-        rot=jnp.asarray(np.stack(rot)),
-        pos=jnp.asarray(np.stack(pos)),
-        mass=jnp.asarray(mass),
-        com=jnp.asarray(com),
-        inertia=jnp.asarray(inertia),
-        fv=jnp.asarray(numeric("rssm_fv", np.zeros(n))),
-        fc=jnp.asarray(numeric("rssm_fc", np.zeros(n))),
-        tau_max=jnp.asarray(tau_max),
-        qd_max=jnp.asarray(numeric("rssm_qd_max", np.full(n, 2.0))),
-        q_lo=jnp.asarray(q_lo),
-        q_hi=jnp.asarray(q_hi),
-        flange_rot=jnp.asarray(fR),
-        flange_pos=jnp.asarray(fp),
-        payload_mass=jnp.asarray(pm),
-        payload_com=jnp.asarray(pc),
-        payload_inertia=jnp.asarray(pI),
-        tool_pos=jnp.asarray(tool_pos),
-        gravity=jnp.asarray(np.array(m.opt.gravity)),
-        name=model_name or "robot",
-    )
-
-
-def _frame_with_z(axis, R_body):
-    """A rotation whose z is ``axis``, x chosen from the body's axes for a stable frame."""
-    z = axis
-    for cand in (R_body[:, 0], R_body[:, 1], R_body[:, 2]):
-        x = cand - np.dot(cand, z) * z
-        if np.linalg.norm(x) > 1e-6:
-            break
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=1)

@@ -10,7 +10,7 @@ d_kh the segment-segment distance (Ericson 2004) and r_h the human capsule's rad
 
 Zone points are named after :func:`rssm_jax.geometry.point_names`: ``base``, ``link{k}``
 for the origin of joint frame k − 1 (0-based; MuJoCo body ``link{k}`` of
-:func:`~rssm_jax.robot.to_mjcf`, Craig's frame k of the modified DH table), ``flange`` and
+:func:`~rssm_jax.io.to_mjcf`, Craig's frame k of the modified DH table), ``flange`` and
 ``tool`` (the tool point). The Panda zones (:data:`PANDA_ZONES`, DESIGN.md §6):
 
 ==== ======================= =========================================================

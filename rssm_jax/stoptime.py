@@ -379,6 +379,7 @@ def _point_box(robot: RobotModel) -> ParamBox:
         payload_com=jnp.zeros(3, zero.dtype),
         payload_gyration=zero,
         pi=a(pi),
+        armature=None if robot.armature is None else a(robot.armature),
     )
 
 

@@ -6,18 +6,17 @@ import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
-from test_robot import SKEW_MJCF
+from test_io import SKEW_MJCF, SKEW_QD
 
 from rssm_jax import Interval
 from rssm_jax.dynamics import METHODS, friction, ia_rnea, regressor, rnea
+from rssm_jax.io import from_mjcf, to_mjcf
 from rssm_jax.robot import (
     Uncertainty,
-    from_mjcf,
     inertial_pi,
     panda,
     param_box,
     sample_params,
-    to_mjcf,
 )
 
 
@@ -31,6 +30,7 @@ def _states(robot, key, count, acc=5.0):
 
 def _mj_inverse(xml, q, qd, qdd):
     m = mujoco.MjModel.from_xml_string(xml)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # frictionloss is one
     d = mujoco.MjData(m)
     out = np.zeros_like(np.asarray(q))
     for k in range(q.shape[0]):
@@ -53,20 +53,21 @@ def loaded_panda():
 @pytest.mark.parametrize("which", ["panda", "loaded_panda", "skew"])
 def test_rnea_matches_mj_inverse(which, loaded_panda):
     if which == "skew":
-        xml, robot = SKEW_MJCF, from_mjcf(SKEW_MJCF)
+        xml, robot = SKEW_MJCF, from_mjcf(SKEW_MJCF, qd_max=SKEW_QD)
     else:
         robot = panda() if which == "panda" else loaded_panda
         xml = to_mjcf(robot)
     q, qd, qdd = (np.asarray(x) for x in _states(robot, jax.random.PRNGKey(0), 1000))
     ours = np.asarray(_rnea_batch(robot, q, qd, qdd))
-    fric = np.asarray(jax.vmap(friction, in_axes=(None, 0))(robot, qd))
-    err = np.max(np.abs(ours - fric - _mj_inverse(xml, q, qd, qdd)))
-    assert err <= 1e-9, f"max |rnea - friction - mj_inverse| = {err:.3e} N m"
+    coulomb = np.asarray(robot.fc) * np.sign(qd)  # mj_inverse has damping, not frictionloss
+    err = np.max(np.abs(ours - coulomb - _mj_inverse(xml, q, qd, qdd)))
+    assert err <= 1e-9, f"max |rnea - Coulomb - mj_inverse| = {err:.3e} N m"
 
 
 def test_rnea_matches_mjx_inverse(loaded_panda):
     robot = loaded_panda
     m = mujoco.MjModel.from_xml_string(to_mjcf(robot))
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     mx = mjx.put_model(m)
     q, qd, qdd = _states(robot, jax.random.PRNGKey(1), 32)
 
@@ -75,7 +76,7 @@ def test_rnea_matches_mjx_inverse(loaded_panda):
         return mjx.inverse(mx, d).qfrc_inverse
 
     ref = jax.jit(jax.vmap(mjx_inverse))(q, qd, qdd)
-    ours = _rnea_batch(robot, q, qd, qdd) - jax.vmap(friction, in_axes=(None, 0))(robot, qd)
+    ours = _rnea_batch(robot, q, qd, qdd) - robot.fc * jnp.sign(qd)  # damping is in MJX's
     assert float(jnp.max(jnp.abs(ours - ref))) <= 1e-9
 
 
@@ -167,6 +168,31 @@ def test_ia_rnea_with_interval_states(box_and_samples, enclosures):
         # A state box encloses the point-state enclosure.
         pt = enclosures[method]
         assert bool(jnp.all((iv.lo <= pt.lo) & (pt.hi <= iv.hi))), method
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_ia_rnea_encloses_robots_with_armature(method):
+    """Rotor inertia in a box (scalar and interval accelerations) stays enclosed, and a
+    wider armature bound gives a wider enclosure."""
+    nominal = panda().replace(armature=jnp.array([0.3, 0.3, 0.2, 0.2, 0.1, 0.1, 0.05]))
+    box = param_box(nominal, Uncertainty(payload_mass=(0.0, 1.0), armature=0.2))
+    robots = jax.vmap(lambda k: sample_params(k, box))(
+        jax.random.split(jax.random.PRNGKey(11), 2000)
+    )
+    assert bool(jnp.all(box.armature.contains(robots.armature)))
+    assert float(jnp.ptp(robots.armature[:, 0])) > 0.1  # the draws fill [0.24, 0.36]
+    q, qd, qdd = _states(nominal, jax.random.PRNGKey(12), N_STATES, acc=20.0)
+    taus = jax.vmap(_rnea_batch, in_axes=(0, None, None, None))(robots, q, qd, qdd)
+    f = jax.vmap(lambda a, b, c: ia_rnea(box, a, b, c, method=method))
+    enc = f(q, qd, qdd)
+    assert int(jnp.sum((taus < enc.lo[None]) | (taus > enc.hi[None]))) == 0
+    narrow = param_box(nominal, Uncertainty(payload_mass=(0.0, 1.0), armature=0.0))
+    tight = jax.vmap(lambda a, b, c: ia_rnea(narrow, a, b, c, method=method))(q, qd, qdd)
+    assert bool(jnp.all(tight.width < enc.width))
+    # The armature term over an interval acceleration.
+    qddi = Interval(qdd - 0.5, qdd + 0.5)
+    wide = f(q, qd, qddi)
+    assert bool(jnp.all((wide.lo <= enc.lo) & (enc.hi <= wide.hi)))
 
 
 def test_bad_input_errors():

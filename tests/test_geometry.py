@@ -19,7 +19,8 @@ from rssm_jax.geometry import (
     segment_closest_points,
     tool_point,
 )
-from rssm_jax.robot import panda, to_mjcf
+from rssm_jax.io import to_mjcf
+from rssm_jax.robot import panda
 
 N_SAMPLES = 801  # points per segment for the brute-force reference
 

@@ -10,7 +10,8 @@ import pytest
 
 from rssm_jax.geometry import Capsule
 from rssm_jax.human import HumanConfig, human_capsules
-from rssm_jax.robot import from_mdh, panda, to_mjcf
+from rssm_jax.io import to_mjcf
+from rssm_jax.robot import from_mdh, panda
 from rssm_jax.safety import (
     PANDA_ZONES,
     SafetyConfig,
