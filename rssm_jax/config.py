@@ -1,8 +1,15 @@
 """Typed, validated study configs read from TOML (DESIGN.md §8, issue 5).
 
-A config file has the tables ``[study]``, ``[task]``, ``[uncertainty]``, ``[human]``,
-``[safety]``, ``[stop_time]`` and ``[plant]``; every key is optional and defaults to the
-paper's setting (or DESIGN.md §8 where the paper is silent). Unknown tables or keys, wrong
+A config file has the tables ``[study]``, ``[robot]``, ``[task]``, ``[uncertainty]``,
+``[human]``, ``[safety]``, ``[stop_time]`` and ``[plant]``; every key is optional and
+defaults to the paper's setting (or DESIGN.md §8 where the paper is silent).
+
+``[robot]`` is the paper's Panda (Table A1) unless ``model`` names an MJCF (``.xml``) or
+URDF (``.urdf``) file, relative to the config file: ``joints`` or ``tool_site`` choose
+its arm, ``tau_max``/``qd_max`` give or replace its limits, ``ready`` is the tasks' start
+pose (default: the Panda's ready pose, else mid-range) and ``zones`` the safety zones as
+(start, end) frame pairs (``base``, ``link1``..``linkN``, ``flange``, ``tool``; required
+for a model file). The config's hash covers the model file's content. Unknown tables or keys, wrong
 types and out-of-range values raise :class:`ConfigError` with a one-line message naming
 the key (``table.key``) and what is allowed. Loading writes nothing.
 
@@ -22,6 +29,8 @@ import os
 import tomllib
 from typing import Any
 
+import numpy as np
+
 __all__ = ["ConfigError", "StudyConfig", "load_config", "parse_config", "SCHEMA"]
 
 
@@ -37,7 +46,6 @@ def _num(lo=None, hi=None, lo_open=False, integer=False):
 SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
     "study": {
         "name": ("study", dict(kind="str")),
-        "robot": ("panda", dict(kind="choice", choices=("panda",))),
         "runs": (100, _num(1, 100_000, integer=True)),
         "seed": (0, _num(0, 2**31 - 1, integer=True)),
         "payload_bounds": (
@@ -49,15 +57,34 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "chunk_runs": (0, _num(0, 100_000, integer=True)),
         "slots": (0, _num(0, 100_000, integer=True)),
     },
+    "robot": {
+        "model": ("panda", dict(kind="model")),
+        "joints": ((), dict(kind="names")),
+        "tool_site": ("", dict(kind="name")),
+        "tau_max": ((), dict(kind="vector", lo=0.0, hi=1e5, lo_open=True)),
+        "qd_max": ((), dict(kind="vector", lo=0.0, hi=100.0, lo_open=True)),
+        "ready": ((), dict(kind="vector", lo=-100.0, hi=100.0)),
+        "zones": ((), dict(kind="zones")),
+        "base_radius": (0.10, _num(0.0, 5.0)),
+    },
     "task": {
         "waypoints": (5, _num(1, 50, integer=True)),
         "segment_time": (2.0, _num(0.1, 60.0)),
+        # The ia_rnea method that verifies a task ("": stop_time.method).
+        "method": ("", dict(kind="choice", choices=("", "naive", "barycentric", "regressor"))),
+        # Waypoints are drawn in the middle range_fraction of each joint's box: q_lo..q_hi
+        # (rad, default the joint ranges), less limit_margin at both ends.
+        "range_fraction": (1.0, _num(0.0, 1.0, lo_open=True)),
+        "q_lo": ((), dict(kind="vector", lo=-100.0, hi=100.0)),
+        "q_hi": ((), dict(kind="vector", lo=-100.0, hi=100.0)),
+        "limit_margin": (0.1, _num(0.0, 1.0)),
     },
     "uncertainty": {
         "mass": (0.05, _num(0.0, 1.0)),
         "com": (0.025, _num(0.0, 1.0)),
         "inertia": (0.05, _num(0.0, 1.0)),
         "friction": (0.10, _num(0.0, 1.0)),
+        "armature": (0.05, _num(0.0, 1.0)),
         "payload_com": ((0.0, 0.0, 0.05), dict(kind="vec3")),
         "payload_radius_of_gyration": (0.05, _num(0.0, 1.0)),
     },
@@ -65,12 +92,23 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "speed": (1.6, _num(0.0, 5.0)),
         "acceleration": (2.0, _num(0.0, 50.0, lo_open=True)),
         "path_length": (2.0, _num(0.0, 20.0, lo_open=True)),
-        "distance": (0.50, _num(0.0, 20.0, lo_open=True)),
+        # The walking line: its midpoint and direction in the base frame's x-y plane.
+        "origin": ((0.50, 0.0), dict(kind="vec", n=2, lo=-20.0, hi=20.0)),
+        "direction": ((0.0, 1.0), dict(kind="vec", n=2, lo=-1.0, hi=1.0)),
+        "floor_z": (-0.80, _num(-10.0, 10.0)),
         "cycle_s": (10.0, _num(0.0, 600.0, lo_open=True)),
         "turn_s": (2.0, _num(0.0, 60.0, lo_open=True)),
         "head_radius": (0.12, _num(0.0, 1.0, lo_open=True)),
         "chest_radius": (0.17, _num(0.0, 1.0, lo_open=True)),
         "arm_radius": (0.06, _num(0.0, 1.0, lo_open=True)),
+        # The posture (body frame, m): x forward, y left, z up above the floor.
+        "head_z": ((1.58, 1.68), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
+        "chest_z": ((1.05, 1.30), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
+        "shoulder": ((0.0, 0.20, 1.42), dict(kind="vec", n=3, lo=-1.0, hi=3.0)),
+        "upper_arm_length": (0.30, _num(0.0, 1.5)),
+        "forearm_length": (0.30, _num(0.0, 1.5)),
+        "upper_arm_dir": ((0.1, 0.25, -1.0), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
+        "forearm_dir": ((1.0, 0.15, 0.15), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
     },
     "safety": {
         "reaction_time": (0.005, _num(0.0, 1.0)),
@@ -94,7 +132,6 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "screen": (1, _num(0, 1024, integer=True)),
     },
     "plant": {
-        "backend": ("mjx", dict(kind="choice", choices=("mjx",))),
         "dt": (0.001, _num(0.0, 0.01, lo_open=True)),
         "kp": (2500.0, _num(0.0, 1e7, lo_open=True)),
         "kd": (100.0, _num(0.0, 1e5, lo_open=True)),
@@ -125,6 +162,48 @@ def _check(table: str, key: str, value, spec):
         if value not in spec["choices"]:
             raise ConfigError(f"{where}: expected one of {list(spec['choices'])}, got {value!r}")
         return value
+    if kind == "model":
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{where}: expected \"panda\" or a path to an MJCF/URDF file")
+        if value != "panda" and not value.lower().endswith((".xml", ".urdf", ".mjcf")):
+            raise ConfigError(
+                f"{where}: expected \"panda\" or a .xml (MJCF) / .urdf file, got {value!r}"
+            )
+        return value
+    if kind == "name":
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a name (a string), got {value!r}")
+        return value
+    if kind == "names":
+        if not isinstance(value, list | tuple) or not all(
+            isinstance(v, str) and v for v in value
+        ):
+            raise ConfigError(f"{where}: expected a list of names, got {value!r}")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{where}: names must be distinct, got {value!r}")
+        return tuple(value)
+    if kind == "zones":
+        ok = isinstance(value, list | tuple) and all(
+            isinstance(z, list | tuple) and len(z) == 2 and all(isinstance(p, str) for p in z)
+            for z in value
+        )
+        if not ok:
+            raise ConfigError(
+                f"{where}: expected a list of [start, end] frame pairs, e.g. "
+                f"[[\"link2\", \"link4\"], [\"link7\", \"tool\"]], got {value!r}"
+            )
+        return tuple(tuple(z) for z in value)
+    if kind in ("vector", "vec"):
+        if not isinstance(value, list | tuple) or (kind == "vec" and len(value) != spec["n"]):
+            what = f"{spec['n']} numbers" if kind == "vec" else "a list of numbers"
+            raise ConfigError(f"{where}: expected {what}, got {value!r}")
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConfigError(f"{where}: expected finite numbers, got {v!r}")
+            lo, hi = spec["lo"], spec["hi"]
+            if (v <= lo if spec.get("lo_open") else v < lo) or v > hi:
+                raise ConfigError(f"{where}: {v!r} is outside {_range_text(spec)}")
+        return tuple(float(v) for v in value)
     if kind == "vec3":
         if (
             not isinstance(value, list | tuple)
@@ -168,9 +247,11 @@ def _check(table: str, key: str, value, spec):
 
 @dataclasses.dataclass(frozen=True)
 class StudyConfig:
-    """A validated study: ``values[table][key]`` for every key of :data:`SCHEMA`."""
+    """A validated study: ``values[table][key]`` for every key of :data:`SCHEMA`; ``root``
+    is the folder that a relative ``robot.model`` path is taken from (the config file's)."""
 
     values: dict
+    root: str = "."
 
     def __getitem__(self, table: str) -> dict:
         return self.values[table]
@@ -180,9 +261,19 @@ class StudyConfig:
         return self.values["study"]["name"]
 
     def digest(self) -> str:
-        """sha256 of the canonical JSON of the values (the provenance's config hash)."""
+        """sha256 of the canonical JSON of the values and, for a model file, of its
+        content (the provenance's config hash)."""
         blob = json.dumps(self.values, sort_keys=True).encode()
+        if self.model_path is not None:
+            with open(self.model_path, "rb") as fh:
+                blob += hashlib.sha256(fh.read()).hexdigest().encode()
         return hashlib.sha256(blob).hexdigest()
+
+    @property
+    def model_path(self) -> str | None:
+        """The robot model file (absolute), or None for the built-in Panda."""
+        model = self.values["robot"]["model"]
+        return None if model == "panda" else os.path.abspath(os.path.join(self.root, model))
 
     def replace(self, table: str, **kw) -> StudyConfig:
         vals = {t: dict(v) for t, v in self.values.items()}
@@ -190,14 +281,90 @@ class StudyConfig:
             if k not in SCHEMA[table]:
                 raise ConfigError(f"{table}.{k}: unknown key")
             vals[table][k] = _check(table, k, v, SCHEMA[table][k][1])
-        return parse_config(vals)
+        return parse_config(vals, self.root)
 
     # -- the library's configs ---------------------------------------------------------
-    def task(self):
-        from rssm_jax.trajectory import TaskConfig
+    def robot(self):
+        """The nominal RobotModel of ``[robot]`` (jax's float64 must be on); a model file
+        the importer refuses is a ConfigError naming ``robot.model``."""
+        import jax
 
-        t = self.values["task"]
-        return TaskConfig(n_waypoints=t["waypoints"], segment_time=t["segment_time"])
+        from rssm_jax.io import load_robot
+        from rssm_jax.robot import panda
+
+        r = self.values["robot"]
+        n_given = {k: np.asarray(r[k]) for k in ("tau_max", "qd_max") if r[k]}
+        if self.model_path is None:
+            if r["joints"] or r["tool_site"]:
+                raise ConfigError("robot.joints, robot.tool_site: only for a model file")
+            robot = panda()
+            for key, v in n_given.items():
+                if v.shape != (robot.n,):
+                    raise ConfigError(f"robot.{key}: {v.size} values for the Panda's 7 joints")
+            return robot.replace(**jax.device_put(n_given))
+        if not os.path.isfile(self.model_path):
+            raise ConfigError(f"robot.model: no such file: {self.model_path}")
+        try:
+            return load_robot(
+                self.model_path,
+                joints=r["joints"] or None,
+                tool_site=r["tool_site"] or None,
+                tau_max=n_given.get("tau_max"),
+                qd_max=n_given.get("qd_max"),
+            )
+        except ValueError as e:
+            raise ConfigError(f"robot.model: {e}") from None
+
+    def zones(self, robot) -> tuple:
+        """The safety zones' frame pairs: ``robot.zones``, the Panda's by default."""
+        from rssm_jax.safety import PANDA_ZONES
+
+        zones = self.values["robot"]["zones"]
+        if not zones and self.model_path is not None:
+            raise ConfigError(
+                f"robot.zones: required for a model file: the links' capsule axes as "
+                f"[start, end] frame pairs from 'base', 'link1'..'link{robot.n}', 'flange', "
+                "'tool' (link k is the origin of joint k's frame)"
+            )
+        return zones or PANDA_ZONES
+
+    def task(self, robot=None):
+        """The TaskConfig (ready pose, joint box, verifying method) for ``robot`` (default
+        :meth:`robot`)."""
+        from rssm_jax.trajectory import PANDA_READY, TaskConfig
+
+        robot = self.robot() if robot is None else robot
+        t, r = self.values["task"], self.values["robot"]
+        n = robot.n
+        ready = r["ready"] or (PANDA_READY if self.model_path is None else None)
+        if ready is not None and len(ready) != n:
+            raise ConfigError(f"robot.ready: {len(ready)} values for the robot's {n} joints")
+        lo, hi = np.asarray(robot.q_lo), np.asarray(robot.q_hi)
+        for key, v in (("q_lo", t["q_lo"]), ("q_hi", t["q_hi"])):
+            if v and len(v) != n:
+                raise ConfigError(f"task.{key}: {len(v)} values for the robot's {n} joints")
+        box_lo = np.asarray(t["q_lo"]) if t["q_lo"] else lo
+        box_hi = np.asarray(t["q_hi"]) if t["q_hi"] else hi
+        if np.any(box_lo < lo) or np.any(box_hi > hi) or np.any(box_lo >= box_hi):
+            raise ConfigError(
+                f"task.q_lo, task.q_hi: need q_lo < q_hi inside the joint ranges "
+                f"{lo.round(4).tolist()} .. {hi.round(4).tolist()} rad"
+            )
+        joint_box = None
+        if t["q_lo"] or t["q_hi"] or t["range_fraction"] != 1.0:
+            mid, half = 0.5 * (box_lo + box_hi), 0.5 * (box_hi - box_lo) * t["range_fraction"]
+            joint_box = (tuple((mid - half).tolist()), tuple((mid + half).tolist()))
+        try:
+            return TaskConfig(
+                n_waypoints=t["waypoints"],
+                segment_time=t["segment_time"],
+                ready=None if ready is None else tuple(ready),
+                joint_box=joint_box,
+                limit_margin=t["limit_margin"],
+                method=t["method"] or self.values["stop_time"]["method"],
+            )
+        except ValueError as e:
+            raise ConfigError(f"task: {e}") from None
 
     @property
     def t_n(self) -> float:
@@ -213,12 +380,13 @@ class StudyConfig:
             com=u["com"],
             inertia=u["inertia"],
             friction=u["friction"],
+            armature=u["armature"],
             payload_mass=(0.0, payload_bound),
             payload_com=u["payload_com"],
             payload_radius_of_gyration=u["payload_radius_of_gyration"],
         )
 
-    def sim(self):
+    def sim(self, robot=None):
         from rssm_jax.human import HumanConfig
         from rssm_jax.plant import PlantConfig
         from rssm_jax.safety import SafetyConfig
@@ -226,6 +394,7 @@ class StudyConfig:
         from rssm_jax.stoptime import StopTimeConfig
         from rssm_jax.supervisor import SupervisorConfig
 
+        robot = self.robot() if robot is None else robot
         v = self.values
         h, s, st, p = v["human"], v["safety"], v["stop_time"], v["plant"]
         try:
@@ -233,12 +402,24 @@ class StudyConfig:
                 speed=h["speed"],
                 accel=h["acceleration"],
                 path_length=h["path_length"],
-                distance=h["distance"],
+                origin=h["origin"],
+                direction=h["direction"],
+                floor_z=h["floor_z"],
                 cycle_s=h["cycle_s"],
                 turn_s=h["turn_s"],
                 head_radius=h["head_radius"],
                 chest_radius=h["chest_radius"],
                 arm_radius=h["arm_radius"],
+                head_z=h["head_z"],
+                chest_z=h["chest_z"],
+                shoulder=h["shoulder"],
+                upper_arm_length=h["upper_arm_length"],
+                forearm_length=h["forearm_length"],
+                upper_arm_dir=h["upper_arm_dir"],
+                forearm_dir=h["forearm_dir"],
+                # The robot's base: a cylinder from the floor up to its first joint.
+                base_radius=v["robot"]["base_radius"],
+                base_height=float(np.asarray(robot.pos)[0, 2]),
             )
         except ValueError as e:
             raise ConfigError(f"human: {e}") from None
@@ -264,7 +445,13 @@ class StudyConfig:
                     method=st["method"],
                     screen=st["screen"],
                 ),
-                safety=SafetyConfig(t_r=s["reaction_time"], xi=s["xi"], r_v=s["r_v"], v_h=s["v_h"]),
+                safety=SafetyConfig(
+                    t_r=s["reaction_time"],
+                    xi=s["xi"],
+                    r_v=s["r_v"],
+                    v_h=s["v_h"],
+                    zones=self.zones(robot),
+                ),
                 human=human,
                 supervisor=SupervisorConfig(
                     t_ramp=s["restart_time"], hysteresis=s["restart_hysteresis"], t_n=self.t_n
@@ -272,10 +459,16 @@ class StudyConfig:
             )
         except ValueError as e:  # keys each in range, together impossible
             raise ConfigError(str(e)) from None
+        from rssm_jax.safety import check_zones
+
+        try:
+            check_zones(robot, sim.safety)
+        except ValueError as e:
+            raise ConfigError(f"robot.zones: {e}") from None
         return sim
 
 
-def parse_config(raw: dict) -> StudyConfig:
+def parse_config(raw: dict, root: str = ".") -> StudyConfig:
     """Validates a dict of tables (as read from TOML); fills defaults."""
     if not isinstance(raw, dict):
         raise ConfigError(f"config: expected tables, got {type(raw).__name__}")
@@ -305,7 +498,7 @@ def parse_config(raw: dict) -> StudyConfig:
             f"study.horizon_s: {values['study']['horizon_s']} is shorter than the task "
             f"(task.waypoints × task.segment_time = {t_n} s)"
         )
-    return StudyConfig(values)
+    return StudyConfig(values, root)
 
 
 def load_config(path: str | os.PathLike) -> StudyConfig:
@@ -318,4 +511,4 @@ def load_config(path: str | os.PathLike) -> StudyConfig:
             raw = tomllib.load(fh)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
-    return parse_config(raw)
+    return parse_config(raw, os.path.dirname(os.path.abspath(path)))

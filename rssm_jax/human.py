@@ -7,22 +7,26 @@ that walks back and forth on a straight line and turns by π at each end.
 Frames (all in metres, seconds, radians):
 
 * base frame: the robot's; the floor the human stands on is the plane z = ``floor_z``.
-* path: the segment x = ``distance``, y ∈ ``path_center`` ± ``path_length`` / 2, parallel
-  to the base y axis, so its closest point is ``distance`` from the base origin. The human
-  faces along the walking direction; the body frame has x forward, y to the left, z up and
-  its origin on the floor under the body axis. Body-frame heights are above the floor.
+* path: the horizontal segment ``origin`` ± ``direction`` · ``path_length`` / 2 (x-y of
+  the base frame); the default, origin (0.5, 0) and direction (0, 1), is parallel to the
+  base y axis, 0.5 m in front of the base. The human faces along the walking direction;
+  the body frame has x forward, y to the left, z up and its origin on the floor under the
+  body axis. Body-frame heights are above the floor.
 
 Motion law, one cycle of ``cycle_s`` = two half cycles, each:
 
-1. walk the whole path (from y = c − L/2 to c + L/2 in the first half, back in the second)
+1. walk the whole path (from origin − direction L/2 to origin + direction L/2 in the
+   first half, back in the second)
    with a trapezoidal speed profile: acceleration ``accel`` up to ``speed``, cruise,
    deceleration ``accel`` to rest; this takes ``walk_s = path_length/speed + speed/accel``;
-2. turn by +π about the vertical axis (heading from π/2 to 3π/2, then 3π/2 to 5π/2 ≡ π/2)
+2. turn by +π about the vertical axis (heading from θ to θ + π, then to θ + 2π, θ the
+   direction's angle from the base x axis)
    with the quintic smoothstep π p(u), p = 10u³ − 15u⁴ + 6u⁵, over ``turn_s``;
 3. stand still for the rest of the half cycle.
 
 Time is ``t + phase`` (s): each run has its own phase, any real (taken modulo the cycle);
-at ``t + phase = 0`` the human stands at y = c − L/2 facing +y, about to walk.
+at ``t + phase = 0`` the human stands at origin − direction L/2 facing ``direction``,
+about to walk.
 
 Default posture (body frame, left arm; the right arm is its mirror image y → −y): the head
 segment on the body axis at 1.58-1.68 m (capsule r = 0.12: 1.46-1.80 m), the chest segment
@@ -41,13 +45,14 @@ the two never overlap. :class:`HumanConfig` rejects a ``turn_s`` so short that a
 segment point would exceed ``speed``, so ``speed`` bounds the speed of every point of every
 capsule segment at all times: it is the v_h of S_h = v_h (t_r + T) (:func:`speed_bound`).
 
-A parked human (``speed = 0``) stands still at (``distance``, ``path_center``) facing +y.
+A parked human (``speed = 0``) stands still at ``origin`` facing ``direction``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -89,8 +94,9 @@ class HumanConfig:
     Motion (defaults): speed 1.6 m/s (ISO/TS 15066 walking speed, paper Sect. 4.1; 0
     parks the human), accel 2.0 m/s² (not in the paper: a brisk walking start/stop; the
     speed is then reached after 0.8 s and 0.64 m, leaving 0.72 m of cruise on the 2 m
-    path), path_length 2.0 m, distance 0.50 m (x of the path line, base frame),
-    path_center 0.0 m (y of its midpoint), cycle_s 10.0 s (one back-and-forth cycle),
+    path), path_length 2.0 m, origin (0.50, 0.0) m (the path's midpoint, base frame x-y),
+    direction (0.0, 1.0) (its walking direction, normalised here), cycle_s 10.0 s (one
+    back-and-forth cycle),
     turn_s 2.0 s (each π turn; the slowest that fits: walk 2.05 s + turn 2.0 s of each
     5 s half cycle, and the hands then stay below 1.6 m/s while turning), floor_z −0.80 m.
 
@@ -102,8 +108,9 @@ class HumanConfig:
     directions in the body frame (normalised here).
 
     Validation only: base_radius 0.10 m and base_height 0.333 m describe the robot base
-    as a vertical cylinder from the floor to the Panda's shoulder height; a path or any
-    capsule, at any time of the cycle, inside it raises a ValueError.
+    as a vertical cylinder from the floor to its first joint (the Panda's shoulder
+    height by default); a path or any capsule, at any time of the cycle, inside it
+    raises a ValueError.
 
     Raises ValueError naming the field for negative or non-finite values, an ``accel``
     too low to reach ``speed`` on the path, a ``cycle_s`` shorter than two walks and two
@@ -113,8 +120,8 @@ class HumanConfig:
     speed: float = _static(default=1.6)
     accel: float = _static(default=2.0)
     path_length: float = _static(default=2.0)
-    distance: float = _static(default=0.50)
-    path_center: float = _static(default=0.0)
+    origin: tuple[float, float] = _static(default=(0.50, 0.0))
+    direction: tuple[float, float] = _static(default=(0.0, 1.0))
     cycle_s: float = _static(default=10.0)
     turn_s: float = _static(default=2.0)
     floor_z: float = _static(default=-0.80)
@@ -150,6 +157,9 @@ class HumanConfig:
                     else "must be a sequence of numbers",
                 )
             object.__setattr__(self, f.name, v)
+        if len(self.direction) == 2 and np.hypot(*self.direction) > 0:
+            d = np.asarray(self.direction) / np.hypot(*self.direction)
+            object.__setattr__(self, "direction", (float(d[0]), float(d[1])))
         _validate(self)
 
     @property
@@ -186,9 +196,11 @@ def _pose(cfg: HumanConfig, t, xp):
     """Body-frame pose at time(s) ``t`` (any shape) with numpy or jax.numpy as ``xp``."""
     t = xp.asarray(t, dtype=float)
     zero = 0.0 * t
+    (ox, oy), (dx, dy) = cfg.origin, cfg.direction
+    theta = math.atan2(dy, dx)
     if cfg.speed == 0.0:  # parked (static branch: cfg is static)
-        pos = xp.stack([zero + cfg.distance, zero + cfg.path_center, zero + cfg.floor_z], -1)
-        return pos, zero + np.pi / 2, xp.stack([zero, zero, zero], -1), zero
+        pos = xp.stack([zero + ox, zero + oy, zero + cfg.floor_z], -1)
+        return pos, zero + theta, xp.stack([zero, zero, zero], -1), zero
     v, a, L = cfg.speed, cfg.accel, cfg.path_length
     half = 0.5 * cfg.cycle_s
     ta, tw = v / a, cfg.walk_s
@@ -208,12 +220,11 @@ def _pose(cfg: HumanConfig, t, xp):
     sp = xp.where(u < ta, a * u, xp.where(u < tw - ta, v, xp.where(u < tw, a * ud, 0.0)))
     sign = xp.where(back, -1.0, 1.0)
     w = xp.clip((u - tw) / cfg.turn_s, 0.0, 1.0)
-    heading = np.pi / 2 + xp.where(back, np.pi, 0.0) + np.pi * _smooth(w)
+    heading = theta + xp.where(back, np.pi, 0.0) + np.pi * _smooth(w)
     rate = (np.pi / cfg.turn_s) * _smooth_d(w)
-    pos = xp.stack(
-        [zero + cfg.distance, cfg.path_center + sign * (s - 0.5 * L), zero + cfg.floor_z], -1
-    )
-    vel = xp.stack([zero, sign * sp, zero], -1)
+    along = sign * (s - 0.5 * L)
+    pos = xp.stack([ox + dx * along, oy + dy * along, zero + cfg.floor_z], -1)
+    vel = xp.stack([dx * (sign * sp), dy * (sign * sp), zero], -1)
     return pos, heading, vel, rate
 
 
@@ -307,21 +318,23 @@ def _validate(cfg: HumanConfig) -> None:
     for name in ("accel", "cycle_s", "turn_s"):
         if getattr(cfg, name) <= 0:
             _fail(name, getattr(cfg, name), "must be > 0")
-    for name, n in (("head_z", 2), ("chest_z", 2), ("shoulder", 3)):
+    for name, n in (("head_z", 2), ("chest_z", 2), ("shoulder", 3), ("origin", 2)):
         if len(getattr(cfg, name)) != n:
             _fail(name, getattr(cfg, name), f"need {n} numbers")
     for name in ("upper_arm_dir", "forearm_dir"):
         d = getattr(cfg, name)
         if len(d) != 3 or np.linalg.norm(d) == 0:
             _fail(name, d, "need a non-zero 3-vector (body frame: x forward, y left, z up)")
+    if len(cfg.direction) != 2 or np.hypot(*cfg.direction) == 0:
+        _fail("direction", cfg.direction, "need a non-zero 2-vector (base frame x-y)")
     for name in ("head_z", "chest_z"):
         lo, hi = getattr(cfg, name)
         if lo > hi:
             _fail(name, getattr(cfg, name), "need (lower, upper) heights above the floor")
-    if abs(cfg.distance) <= cfg.base_radius:
+    if _path_distance(cfg) <= cfg.base_radius:
         _fail(
-            "distance",
-            cfg.distance,
+            "origin",
+            cfg.origin,
             f"the human's path runs through the robot base (base_radius = {cfg.base_radius} m)",
         )
     if cfg.speed > 0:
@@ -353,6 +366,14 @@ def _validate(cfg: HumanConfig) -> None:
     _check_base(cfg)
 
 
+def _path_distance(cfg: HumanConfig) -> float:
+    """Distance (m) in x-y from the base axis to the path segment."""
+    o, d = np.asarray(cfg.origin), np.asarray(cfg.direction)
+    half = 0.5 * cfg.path_length if cfg.speed > 0 else 0.0
+    u = np.clip(-np.dot(o, d), -half, half)
+    return float(np.hypot(*(o + u * d)))
+
+
 def _check_base(cfg: HumanConfig) -> None:
     """Rejects a capsule entering the base cylinder at any time of the cycle (sampled every
     ~5 ms and at 33 points per segment: a check on the config, not a certificate)."""
@@ -369,7 +390,7 @@ def _check_base(cfg: HumanConfig) -> None:
         raise ValueError(
             f"HumanConfig: the {CAPSULE_NAMES[k]} capsule enters the robot base (a cylinder "
             f"of base_radius = {cfg.base_radius} m up to base_height = {cfg.base_height} m) "
-            f"at t = {times[ti]:.3f} s of the cycle; move the path out (distance = "
-            f"{cfg.distance} m) or change the posture (shoulder, upper_arm_dir, forearm_dir, "
+            f"at t = {times[ti]:.3f} s of the cycle; move the path out (origin = "
+            f"{cfg.origin} m) or change the posture (shoulder, upper_arm_dir, forearm_dir, "
             "upper_arm_length, forearm_length, radii)"
         )

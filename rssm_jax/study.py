@@ -37,7 +37,7 @@ import numpy as np
 
 from rssm_jax import simulate as sim
 from rssm_jax.config import ConfigError, StudyConfig
-from rssm_jax.robot import panda, param_box, sample_params
+from rssm_jax.robot import param_box, sample_params
 from rssm_jax.trajectory import sample_task
 
 __all__ = [
@@ -63,15 +63,18 @@ PAPER_TABLE1 = {
     "t_time_s": (19.5, 19.8, 20.2, 20.4, 21.0, 22.3, 23.3),
     "r_stops": (10.3, 11.1, 11.9, 12.3, 13.8, 16.1, 18.1),
 }
-ROWS = (
-    ("ts_ms", "t_s [ms]", 1),
-    ("r_sz_1", "r_sz,1 [m]", 3),
-    ("r_sz_2", "r_sz,2 [m]", 3),
-    ("r_sz_3", "r_sz,3 [m]", 3),
-    ("r_sz_4", "r_sz,4 [m]", 3),
-    ("t_time_s", "T-TIME [s]", 1),
-    ("r_stops", "R-STOPS [no.]", 1),
-)
+def _rows(zones: int) -> tuple:
+    """(key, label, decimals) of the table's rows for a robot with ``zones`` zones."""
+    return (
+        ("ts_ms", "t_s [ms]", 1),
+        *((f"r_sz_{k}", f"r_sz,{k} [m]", 3) for k in range(1, zones + 1)),
+        ("t_time_s", "T-TIME [s]", 1),
+        ("r_stops", "R-STOPS [no.]", 1),
+    )
+
+
+def _zones(df) -> int:
+    return sum(c.startswith("r_sz_") for c in df.columns)
 
 
 def _atomic_write(path: str, text: str) -> None:
@@ -122,7 +125,8 @@ def _keys(cfg: StudyConfig, runs: int):
 def _draw(cfg: StudyConfig, robot):
     """The task sampler over a batch of keys, under the widest box of the study."""
     widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
-    return jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, cfg.task())))
+    task = cfg.task(robot)
+    return jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, task)))
 
 
 def _tasks(cfg: StudyConfig, robot, runs: int):
@@ -192,7 +196,7 @@ def _batch_shapes(cfg: StudyConfig, robot, runs: range, lanes: int) -> sim.RunIn
 def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
     """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
     bound-major), as :func:`run_study` simulates them; for benchmarks."""
-    robot = panda() if robot is None else robot
+    robot = cfg.robot() if robot is None else robot
     R = cfg["study"]["runs"]
     paths, keys = _tasks(cfg, robot, R)
     return _batch(cfg, robot, paths, keys, slice(0, R))
@@ -250,11 +254,11 @@ def run_study(
     chunk_dir = os.path.join(out_dir, "chunks")
     digest = cfg.digest()
     t0 = time.perf_counter()
-    robot = panda()
+    robot = cfg.robot()
     R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
     per = cfg["study"]["chunk_runs"] or R
-    simcfg = cfg.sim()
+    simcfg = cfg.sim(robot)
     slots = cfg["study"]["slots"] or None
     rows, todo = [], []
     for chunk, start in enumerate(range(0, R, per)):
@@ -334,8 +338,9 @@ def run_study(
     summary = summarise(df)
     _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
     _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
-    _atomic_write(os.path.join(out_dir, "table1.md"), table1_markdown(summary))
-    _atomic_write(os.path.join(out_dir, "table1.tex"), table1_latex(summary))
+    paper = cfg.model_path is None  # the paper's values are the Panda's
+    _atomic_write(os.path.join(out_dir, "table1.md"), table1_markdown(summary, paper))
+    _atomic_write(os.path.join(out_dir, "table1.tex"), table1_latex(summary, paper))
     from rssm_jax.plots import fig6_boxplots
 
     fig6_boxplots(df, os.path.join(out_dir, "fig6"))
@@ -358,6 +363,7 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
         mujoco=mujoco.__version__,
         python=platform.python_version(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
+        robot_model=cfg["robot"]["model"],
         git_commit=git_commit(),
         wall_s=round(time.perf_counter() - t0, 1),
     )
@@ -367,7 +373,7 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
 
 def summarise(df):
     """Means per payload bound (columns) of the Table 1 metrics, plus run counts."""
-    cols = [k for k, _, _ in ROWS]
+    cols = [k for k, _, _ in _rows(_zones(df))]
     done = df[df["done"]]
     g = df.groupby("payload_bound_kg")
     out = g[cols[:-2] + ["r_stops"]].mean()
@@ -384,11 +390,12 @@ def _pct(v, v0):
     return 100.0 * (v - v0) / v0 if v0 else float("nan")
 
 
-def _table(summary, fmt_row, header):
+def _table(summary, fmt_row, header, paper: bool):
     bounds = list(summary.index)
-    paper = tuple(round(b, 2) for b in bounds) == PAPER_BOUNDS
+    rows = _rows(_zones(summary))
+    paper = paper and tuple(round(b, 2) for b in bounds) == PAPER_BOUNDS and len(rows) == 7
     lines = [header(bounds)]
-    for key, label, dec in ROWS:
+    for key, label, dec in rows:
         vals = [summary.loc[b, key] for b in bounds]
         lines.append(fmt_row(f"{label} (ours)", [f"{v:.{dec}f}" for v in vals]))
         lines.append(fmt_row("  [%]", [""] + [f"{_pct(v, vals[0]):.1f}" for v in vals[1:]]))
@@ -399,12 +406,17 @@ def _table(summary, fmt_row, header):
     return lines
 
 
-def table1_markdown(summary) -> str:
+def table1_markdown(summary, paper: bool = True) -> str:
+    """Table 1 in Markdown; the paper's rows beside ours where ``paper`` (the Panda) and
+    the bounds are the paper's."""
+
     def header(bounds):
         cols = " | ".join(f"{b:.2f}{'*' if i == 0 else ''}" for i, b in enumerate(bounds))
         return f"| metric | {cols} |\n|---|" + "---|" * len(bounds)
 
-    lines = _table(summary, lambda lab, vals: f"| {lab} | " + " | ".join(vals) + " |", header)
+    lines = _table(
+        summary, lambda lab, vals: f"| {lab} | " + " | ".join(vals) + " |", header, paper
+    )
     note = (
         "\n\nMeans over runs; % against the 0.00* column; T-TIME over runs that finished. "
         f"Runs per bound: {int(summary['runs'].iloc[0])}.\n"
@@ -412,7 +424,9 @@ def table1_markdown(summary) -> str:
     return "\n".join(lines) + note
 
 
-def table1_latex(summary) -> str:
+def table1_latex(summary, paper: bool = True) -> str:
+    """Table 1 as a LaTeX tabular (rows as :func:`table1_markdown`)."""
+
     def header(bounds):
         cols = " & ".join(f"{b:.2f}{'$^*$' if i == 0 else ''}" for i, b in enumerate(bounds))
         return (
@@ -424,7 +438,7 @@ def table1_latex(summary) -> str:
         lab = lab.replace("_", "\\_").replace("%", "\\%")
         return f"{lab} & " + " & ".join(vals) + " \\\\"
 
-    lines = _table(summary, row, header)
+    lines = _table(summary, row, header, paper)
     return "\n".join(lines) + "\n\\hline\n\\end{tabular}\n"
 
 
@@ -455,7 +469,7 @@ def run_robustness(
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     t0 = time.perf_counter()
-    robot = panda()
+    robot = cfg.robot()
     R = cfg["study"]["runs"]
     bound = max(cfg["study"]["payload_bounds"])
     box = param_box(robot, cfg.uncertainty(bound))
@@ -467,7 +481,7 @@ def run_robustness(
     for case in ("ia_rnea", "nominal"):
         c = cfg.replace("study", planning=case)
         inputs = _inputs(c, robot, paths, keys, bound, slice(0, R))
-        simcfg = dataclasses.replace(c.sim(), record_plant=True)
+        simcfg = dataclasses.replace(c.sim(robot), record_plant=True)
         m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
         say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
         for r in range(R):

@@ -378,6 +378,8 @@ class TaskConfig:
     segment_time: s per quintic segment (t_n = W * segment_time).
     ready: the start pose (rad), or None for the middle of the joint ranges; the default
       is Franka's ready pose, so other robots must pass their own (or None).
+    joint_box: (lo, hi) tuples (n,) (rad) that waypoints are drawn in, or None for the
+      joint ranges; inside them, limit_margin rad is kept free at both ends.
     limit_margin: rad kept free at both ends of every joint range.
     candidates: waypoint sets drawn at once (the velocity test is analytic and cheap).
     torque_candidates: how many velocity-feasible candidates get the torque test.
@@ -389,6 +391,7 @@ class TaskConfig:
     n_waypoints: int = _static(default=5)
     segment_time: float = _static(default=2.0)
     ready: tuple[float, ...] | None = _static(default=PANDA_READY)
+    joint_box: tuple[tuple[float, ...], tuple[float, ...]] | None = _static(default=None)
     limit_margin: float = _static(default=0.1)
     candidates: int = _static(default=2048)
     torque_candidates: int = _static(default=32)
@@ -436,6 +439,19 @@ def _ready_pose(robot, cfg: TaskConfig):
     return jnp.asarray(cfg.ready, dtype=robot.q_lo.dtype)
 
 
+def _joint_box(robot, cfg: TaskConfig):
+    """(lo, hi) (n,) the waypoints' box, before the limit margin."""
+    if cfg.joint_box is None:
+        return robot.q_lo, robot.q_hi
+    lo, hi = (jnp.asarray(x, dtype=robot.q_lo.dtype) for x in cfg.joint_box)
+    if lo.shape != (robot.n,) or hi.shape != (robot.n,):
+        raise ValueError(
+            f"TaskConfig.joint_box has {lo.shape[0]} joints but the robot '{robot.name}' has "
+            f"{robot.n}"
+        )
+    return lo, hi
+
+
 def _segment_states(w: jax.Array, segment_time, points: int):
     """Nominal (q, q̇, q̈) at ``points`` instants of each segment: each (W, points, n)."""
     u = jnp.linspace(0.0, 1.0, points, dtype=w.dtype)[None, :, None]
@@ -466,8 +482,9 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     W, n = cfg.n_waypoints, robot.n
     dtype = robot.q_lo.dtype
     ready = _ready_pose(robot, cfg)
-    lo = robot.q_lo + cfg.limit_margin
-    hi = robot.q_hi - cfg.limit_margin
+    box_lo, box_hi = _joint_box(robot, cfg)
+    lo = box_lo + cfg.limit_margin
+    hi = box_hi - cfg.limit_margin
     u = jax.random.uniform(key, (cfg.candidates, W, n), dtype=dtype)
     cand = lo + u * (hi - lo)
     full = jnp.concatenate([jnp.broadcast_to(ready, (cfg.candidates, 1, n)), cand], axis=1)
@@ -503,8 +520,9 @@ def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Pa
     concrete = _is_concrete(key, robot, box)
     if concrete:
         ready = np.asarray(_ready_pose(robot, cfg))
-        lo = np.asarray(robot.q_lo) + cfg.limit_margin
-        hi = np.asarray(robot.q_hi) - cfg.limit_margin
+        box_lo, box_hi = (np.asarray(x) for x in _joint_box(robot, cfg))
+        lo = box_lo + cfg.limit_margin
+        hi = box_hi - cfg.limit_margin
         if np.any(lo > hi):
             raise ValueError(
                 f"random_task: limit_margin = {cfg.limit_margin} rad leaves an empty range "

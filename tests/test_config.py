@@ -28,7 +28,12 @@ def test_defaults_are_the_papers():
         ("[uncertainty]\nmass = -0.05", r"uncertainty.mass: -0.05 is outside \[0.0, 1.0\]"),
         ('[human]\nspeed = "fast"', r"human.speed: expected a number, got 'fast'"),
         ("[humans]\nspeed = 1.0", r"\[humans\]: unknown table"),
-        ('[study]\nrobot = "ur5"', r"study.robot: expected one of \['panda'\]"),
+        ('[study]\nrobot = "ur5"', r"study.robot: unknown key"),
+        ('[robot]\nmodel = "ur5"', r'robot.model: expected "panda" or a .xml \(MJCF\) / .urdf'),
+        ('[robot]\nzones = [["link2"]]', r"robot.zones: expected a list of \[start, end\]"),
+        ("[robot]\ntau_max = [87, -1]", r"robot.tau_max: -1 is outside \(0.0, 100000.0\]"),
+        ("[human]\norigin = [0.5]", r"human.origin: expected 2 numbers"),
+        ('[task]\nmethod = "affine"', r"task.method: expected one of"),
         ("[stop_time]\nt_min = 0.6", r"stop_time.t_min: 0.6 must be below stop_time.t_wc"),
         ("[study]\nhorizon_s = 5.0", r"study.horizon_s: 5.0 is shorter than the task"),
         ("[plant]\ndt = 0.0", r"plant.dt: 0.0 is outside \(0.0, 0.01\]"),
@@ -55,6 +60,61 @@ def test_keys_that_cannot_work_together_are_a_config_error():
     cfg = parse_config({"safety": {"v_h": 1.0}})  # each key in range
     with pytest.raises(ConfigError, match="safety.v_h"):
         cfg.sim()
+
+
+@pytest.mark.parametrize(
+    "tables, message",
+    [
+        ({"robot": {"model": "nowhere.xml"}}, "robot.model: no such file"),
+        ({"robot": {"joints": ["joint1"]}}, "robot.joints, robot.tool_site: only for a model"),
+        ({"robot": {"tau_max": [87.0] * 6}}, "robot.tau_max: 6 values for the Panda's 7"),
+        ({"robot": {"zones": [["link2", "link9"]]}}, r"robot.zones: .*names 'link9'"),
+        ({"robot": {"ready": [0.0] * 6}}, "robot.ready: 6 values for the robot's 7"),
+        ({"task": {"q_lo": [-9.0] * 7}}, "task.q_lo, task.q_hi: need q_lo < q_hi inside"),
+        ({"human": {"origin": [0.05, 0.0]}}, "human: HumanConfig.origin"),
+    ],
+)
+def test_robot_dependent_errors_name_the_key(tmp_path, capsys, tables, message):
+    """Errors that need the robot built: raised by sim()/task(), exit 2 from the CLI."""
+    cfg = parse_config(tables, str(tmp_path))
+    with pytest.raises(ConfigError, match=message):
+        cfg.task()
+        cfg.sim()
+    path = tmp_path / "bad.toml"
+    lines = []
+    for table, keys in tables.items():
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {v!r}".replace("'", '"') for k, v in keys.items()]
+    path.write_text("\n".join(lines))
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert message.split(":")[0] in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_model_file_path_and_content_in_the_hash(tmp_path):
+    from rssm_jax.io import to_mjcf
+    from rssm_jax.robot import panda
+
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "arm.xml").write_text(to_mjcf(panda()))
+    cfg_dir = tmp_path / "configs"
+    cfg_dir.mkdir()
+    path = cfg_dir / "arm.toml"
+    zones = '[["link2", "link4"], ["link4", "link5"], ["link5", "link7"], ["link7", "tool"]]'
+    path.write_text(f'[robot]\nmodel = "../robots/arm.xml"\nzones = {zones}\n')
+    cfg = load_config(path)
+    assert cfg.model_path == str(tmp_path / "robots" / "arm.xml")
+    robot = cfg.robot()
+    assert robot.n == 7 and float(robot.tau_max[0]) == 87.0
+    assert cfg.task(robot).ready is None  # mid-range for a model file
+    assert cfg.sim(robot).safety.zones[3] == ("link7", "tool")
+    before = cfg.digest()
+    (tmp_path / "robots" / "arm.xml").write_text(to_mjcf(panda(tool_length=0.1)))
+    assert load_config(path).digest() != before
+    no_zones = cfg_dir / "nozones.toml"
+    no_zones.write_text('[robot]\nmodel = "../robots/arm.xml"\n')
+    with pytest.raises(ConfigError, match="robot.zones: required for a model file"):
+        load_config(no_zones).sim()
 
 
 def test_study_without_valid_tasks_exits_with_its_error(tmp_path):

@@ -37,7 +37,8 @@ def trace():
 
 def test_defaults_as_documented():
     c = CFG
-    assert (c.speed, c.accel, c.path_length, c.distance, c.cycle_s) == (1.6, 2.0, 2.0, 0.5, 10.0)
+    assert (c.speed, c.accel, c.path_length, c.cycle_s) == (1.6, 2.0, 2.0, 10.0)
+    assert (c.origin, c.direction) == ((0.5, 0.0), (0.0, 1.0))
     assert (c.head_radius, c.chest_radius, c.arm_radius) == (0.12, 0.17, 0.06)
     assert c.walk_s == pytest.approx(2.0 / 1.6 + 1.6 / 2.0)
     assert speed_bound(c) == 1.6
@@ -67,14 +68,14 @@ def test_covers_path_each_half_cycle_on_the_documented_line(trace):
     pose, _ = trace
     half = CFG.cycle_s / 2
     p = lambda t: np.asarray(human_pose(CFG, t).position)
-    L, c = CFG.path_length, CFG.path_center
-    np.testing.assert_allclose(p(0.0), [CFG.distance, c - L / 2, CFG.floor_z], atol=1e-15)
+    L, (x0, c) = CFG.path_length, CFG.origin
+    np.testing.assert_allclose(p(0.0), [x0, c - L / 2, CFG.floor_z], atol=1e-15)
     np.testing.assert_allclose(p(half) - p(0.0), [0, L, 0], atol=1e-12)
     np.testing.assert_allclose(p(CFG.cycle_s) - p(half), [0, -L, 0], atol=1e-12)
     np.testing.assert_allclose(p(CFG.walk_s), p(half - 1e-9), atol=1e-12)  # at rest after walking
     y = pose.position[:, 1]
     np.testing.assert_allclose([y.min(), y.max()], [c - L / 2, c + L / 2], atol=1e-12)
-    np.testing.assert_allclose(pose.position[:, 0], CFG.distance, atol=0)
+    np.testing.assert_allclose(pose.position[:, 0], x0, atol=0)
 
 
 def test_turns_by_pi_at_each_end(trace):
@@ -159,7 +160,7 @@ def test_jit_vmap_over_phases():
 
 
 def test_parked_human_stands_still():
-    cfg = HumanConfig(speed=0.0, distance=0.6, path_center=0.2)
+    cfg = HumanConfig(speed=0.0, origin=(0.6, 0.2))
     a = human_capsules(cfg, 0.0)
     b = human_capsules(cfg, 7.3)
     np.testing.assert_array_equal(a.a, b.a)
@@ -171,9 +172,11 @@ def test_parked_human_stands_still():
 @pytest.mark.parametrize(
     "kw, field",
     [
-        (dict(distance=0.1), "distance"),
-        (dict(distance=-0.05), "distance"),
-        (dict(distance=0.3), "capsule enters the robot base"),
+        (dict(origin=(0.1, 0.0)), "origin"),
+        (dict(origin=(-0.05, 0.0)), "origin"),
+        (dict(origin=(0.7, 0.7), direction=(1.0, 1.0)), "origin"),
+        (dict(origin=(0.3, 0.0)), "capsule enters the robot base"),
+        (dict(direction=(0.0, 0.0)), "direction"),
         (dict(forearm_dir=(0.0, 1.0, 0.0), turn_s=2.5), "forearm_left capsule enters"),
         (dict(speed=-1.6), "speed"),
         (dict(head_radius=-0.1), "head_radius"),
@@ -193,6 +196,22 @@ def test_bad_configs_raise_naming_the_field(kw, field):
 
 
 def test_valid_variants_construct():
-    cfg = dataclasses.replace(CFG, distance=-0.8, path_length=3.0, cycle_s=12.0)
+    cfg = dataclasses.replace(CFG, origin=(-0.8, 0.0), path_length=3.0, cycle_s=12.0)
     caps = human_capsules(cfg, 0.0)
     np.testing.assert_allclose(caps.a[1, :2], [-0.8, -1.5])
+
+
+def test_path_along_any_direction():
+    """A line at 45° through (0.6, -0.6): the walk covers origin ± direction L/2, facing
+    along it, and the default line is the same as the one given explicitly."""
+    cfg = HumanConfig(origin=(0.6, -0.6), direction=(1.0, 1.0))
+    d = np.array([1.0, 1.0]) / np.sqrt(2.0)
+    np.testing.assert_allclose(cfg.direction, d, atol=1e-15)
+    p0 = np.asarray(human_pose(cfg, 0.0).position)
+    p1 = np.asarray(human_pose(cfg, cfg.walk_s).position)
+    np.testing.assert_allclose(p0[:2], np.array([0.6, -0.6]) - d, atol=1e-12)
+    np.testing.assert_allclose(p1[:2], np.array([0.6, -0.6]) + d, atol=1e-12)
+    assert float(human_pose(cfg, 0.0).heading) == pytest.approx(np.pi / 4)
+    explicit = HumanConfig(origin=(0.5, 0.0), direction=(0.0, 2.0))
+    assert explicit == CFG
+    np.testing.assert_array_equal(human_capsules(explicit, 3.3).a, human_capsules(CFG, 3.3).a)

@@ -52,7 +52,7 @@ def _cfg(human, horizon=4.0):
     )
 
 
-FAR = HumanConfig(distance=3.0)
+FAR = HumanConfig(origin=(3.0, 0.0))
 
 
 def test_far_human_no_stops_and_tracks():
@@ -97,7 +97,7 @@ def test_parked_human_stops_robot_keeps_clearance_deterministically():
     # Parked 0.4 m beyond the task's goal (radially): in the way, clear of the start pose.
     goal = np.asarray(tool_point(robot, inputs.path.waypoints[0, -1]))
     x, y = goal[:2] * (1.0 + 0.4 / np.linalg.norm(goal[:2]))
-    parked = HumanConfig(speed=0.0, distance=float(x), path_center=float(y))
+    parked = HumanConfig(speed=0.0, origin=(float(x), float(y)))
     m, _ = sim.simulate(inputs, robot, _cfg(parked))
     # Deterministic: the same inputs give the same bits (the second call reuses the compile).
     again, _ = sim.simulate(inputs, robot, _cfg(parked))

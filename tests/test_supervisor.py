@@ -17,7 +17,7 @@ from rssm_jax.trajectory import TaskConfig, TimingState, joint_state, random_tas
 
 T_N = 2.0
 STOP = StopTimeConfig(grid=8, samples=6, newton_iters=3)
-FAR = HumanConfig(distance=3.0)
+FAR = HumanConfig(origin=(3.0, 0.0))
 
 
 def _setup():
@@ -48,7 +48,7 @@ def test_stop_committed_before_its_switch_time_is_kept():
     st = _state(sv.MOVING, nominal)
     t = 1.0
     tool = np.asarray(tool_point(robot, joint_state(path, sv.law_timing(nominal, t, scfg))[0]))
-    near = HumanConfig(speed=0.0, distance=float(tool[0]) + 0.2, path_center=float(tool[1]))
+    near = HumanConfig(speed=0.0, origin=(float(tool[0]) + 0.2, float(tool[1])))
     st = _check(st, t, robot, robot, path, human_capsules(near, t), scfg, safety)
     assert int(st.mode) == sv.STOPPING and int(st.next_law.kind) == sv.STOP_LAW
     np.testing.assert_allclose(float(st.switch_t), t + 0.012)
