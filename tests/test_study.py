@@ -71,3 +71,21 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     assert any("2 lanes resumed" in line for line in lines), lines
     assert not any("simulated" in line for line in lines), lines
     pd.testing.assert_frame_equal(first, pd.read_csv(os.path.join(out, "runs.csv")))
+
+
+def test_a_robot_from_a_model_file_runs_end_to_end(tmp_path):
+    """The UR5e of robots/ur5e.urdf through the whole study: six joints, its four zones,
+    its torque limits in the ratios, and no paper rows beside a robot that is not the
+    paper's."""
+    cfg = load_config("configs/ur5e_quick.toml").replace("study", runs=1, payload_bounds=[0.5])
+    out = str(tmp_path / "ur5e")
+    prov = run_study(cfg, out)
+    runs = pd.read_csv(os.path.join(out, "runs.csv"))
+    assert len(runs) == 1 and bool(runs["done"].iloc[0])
+    assert [c for c in runs.columns if c.startswith("r_sz_")] == [f"r_sz_{k}" for k in range(1, 5)]
+    ratios = [c for c in runs.columns if c.startswith("max_ratio_")]
+    assert len(ratios) == 6 and 0.0 < runs[ratios].to_numpy().max() <= 1.0
+    assert 0.005 <= runs["ts_ms"].iloc[0] / 1000 <= 0.5  # inside [t_min, t_wc]
+    table = open(os.path.join(out, "table1.md")).read()
+    assert "(ours)" in table and "(paper)" not in table
+    assert prov["robot_model"] == "../robots/ur5e.urdf"
