@@ -30,7 +30,6 @@ import numpy as np  # noqa: E402
 from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax import study as st  # noqa: E402
 from rssm_jax.config import load_config  # noqa: E402
-from rssm_jax.robot import panda  # noqa: E402
 
 
 def main(argv=None):
@@ -42,7 +41,7 @@ def main(argv=None):
     cfg = load_config(args.config)
     if args.runs is not None:
         cfg = cfg.replace("study", runs=args.runs)
-    robot = panda()
+    robot = cfg.robot()
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
     inputs = st.study_inputs(cfg, robot)
     devices = jax.devices()
@@ -50,7 +49,7 @@ def main(argv=None):
     rows, ref = [], None
     for k in counts:
         t0 = time.perf_counter()
-        m, _ = sim.simulate(inputs, robot, cfg.sim(), devices=devices[:k])
+        m, _ = sim.simulate(inputs, robot, cfg.sim(robot), devices=devices[:k])
         wall = time.perf_counter() - t0
         m = {f: np.asarray(v) for f, v in m.__dict__.items()}
         if ref is None:

@@ -39,7 +39,6 @@ from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax import study as st  # noqa: E402
 from rssm_jax.config import load_config  # noqa: E402
 from rssm_jax.human import human_capsules  # noqa: E402
-from rssm_jax.robot import panda  # noqa: E402
 from rssm_jax.trajectory import joint_state, nominal_timing  # noqa: E402
 
 
@@ -62,9 +61,9 @@ def main(argv=None):
     cfg = load_config(args.config)
     if args.runs is not None:
         cfg = cfg.replace("study", runs=args.runs)
-    robot = panda()
+    robot = cfg.robot()
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
-    simcfg = cfg.sim()
+    simcfg = cfg.sim(robot)
     out = {}
 
     t0 = time.perf_counter()
