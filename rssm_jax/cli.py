@@ -1,11 +1,14 @@
 """``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N]
-[--slots N] [--device cpu|gpu]``.
+[--slots N] [--device cpu|gpu]``; ``python -m rssm_jax show CONFIG --bound B --run I
+[--out run.gif]``.
 
 Compiled chunks are kept in XLA's persistent cache (``RSSM_JAX_CACHE``, default
 ``~/.cache/rssm_jax/xla``; empty: off), so rerunning or resuming a config compiles less.
 
 ``run`` runs (or resumes) a study: Table 1 metrics per payload bound. ``robustness`` runs
-the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5).
+the paper's Sect. 4.2 comparison (IA-RNEA against nominal planning, Fig. 5). ``show``
+simulates one run of a study again, checks it against the study's runs.csv row when the
+results are there, and writes its animation and its trace (``.npz`` beside it).
 """
 
 from __future__ import annotations
@@ -43,6 +46,18 @@ def main(argv=None) -> int:
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
+    p = sub.add_parser("show", help="animate one run of a study and save its trace")
+    p.add_argument("config", help="the study's TOML config")
+    p.add_argument("--bound", type=float, required=True, help="its payload bound (kg)")
+    p.add_argument("--run", type=int, required=True, help="its run number (runs.csv 'run')")
+    p.add_argument("--out", default=None,
+                   help="animation (.gif, or .mp4 with ffmpeg); default "
+                   "results/<name>/show/bound_<B>_run_<I>.gif")
+    p.add_argument("--results", default=None,
+                   help="the study's results folder to check against (default results/<name>)")
+    p.add_argument("--every", type=int, default=None, help="checks per frame (default: "
+                   "at most 300 frames)")
+    p.add_argument("--fps", type=int, default=20)
     args = ap.parse_args(argv)
 
     # Validate before jax starts: a bad config fails in a second and writes nothing.
@@ -50,12 +65,9 @@ def main(argv=None) -> int:
 
     try:
         cfg = load_config(args.config)
-        if args.runs is not None:
-            cfg = cfg.replace("study", runs=args.runs)
-        if args.chunk_runs is not None:
-            cfg = cfg.replace("study", chunk_runs=args.chunk_runs)
-        if args.slots is not None:
-            cfg = cfg.replace("study", slots=args.slots)
+        for key in ("runs", "chunk_runs", "slots"):
+            if getattr(args, key, None) is not None:
+                cfg = cfg.replace("study", **{key: getattr(args, key)})
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -74,7 +86,7 @@ def main(argv=None) -> int:
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     devices = None
-    if args.device is not None:
+    if getattr(args, "device", None) is not None:
         try:
             devices = jax.devices(args.device)
         except RuntimeError as e:
@@ -87,6 +99,8 @@ def main(argv=None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.cmd == "show":
+        return _show(cfg, args)
 
     t0 = time.perf_counter()
 
@@ -105,6 +119,62 @@ def main(argv=None) -> int:
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
+
+
+def _show(cfg, args) -> int:
+    """``show``: replay, check against runs.csv, animate, save the trace."""
+    import pandas as pd
+
+    from rssm_jax.config import ConfigError
+    from rssm_jax.plots import animate_run
+    from rssm_jax.replay import check_row, replay
+
+    t0 = time.perf_counter()
+    stem = f"bound_{args.bound:g}_run_{args.run}"
+    out = args.out or os.path.join("results", cfg.name, "show", f"{stem}.gif")
+    if not out.endswith((".gif", ".mp4")):
+        print(f"error: --out: {out!r}: expected a .gif or .mp4 file", file=sys.stderr)
+        return 2
+    try:
+        trace = replay(cfg, args.bound, args.run)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    t_sim = time.perf_counter() - t0
+    row = trace.row
+    print(
+        f"run {args.run} at {args.bound:g} kg: t_s {row['ts_ms']:.2f} ms, T-TIME "
+        f"{row['t_time_s']:.2f} s, R-STOPS {row['r_stops']}, min clearance "
+        f"{row['min_clearance_m']:.3f} m, done {row['done']} (simulated in {t_sim:.1f} s)"
+    )
+    runs_csv = os.path.join(args.results or os.path.join("results", cfg.name), "runs.csv")
+    status = 0
+    if os.path.isfile(runs_csv):
+        df = pd.read_csv(runs_csv)
+        hit = df[(abs(df["payload_bound_kg"] - args.bound) < 1e-12) & (df["run"] == args.run)]
+        if hit.empty:
+            print(f"{runs_csv} has no row for this run; nothing to check against")
+        else:
+            bad = check_row(row, hit.iloc[0].to_dict())
+            if bad:
+                print(f"the replay differs from {runs_csv}:\n  " + "\n  ".join(bad),
+                      file=sys.stderr)
+                status = 1
+            else:
+                print(f"matches its row of {runs_csv} ({len(row)} columns)")
+    else:
+        print(f"no {runs_csv}: nothing to check against")
+    base = out[: -len(".gif")]
+    npz = trace.save(base + ".npz")
+    title = f"{cfg.name}: run {args.run}, payload ≤ {args.bound:g} kg"
+    try:
+        animate_run(trace.arrays, out, every=args.every, fps=args.fps, title=title)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({os.path.getsize(out) / 1e6:.1f} MB) and {npz} "
+          f"({time.perf_counter() - t0:.1f} s)")
+    return status
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """Figures (matplotlib, Agg): Fig. 2 (stop laws), Fig. 3 (frames of a run), Fig. 4 (joint 1
-of a run), Fig. 5 and Fig. 6 (box plots).
+of a run), Fig. 5 and Fig. 6 (box plots), and the animation of a replayed run.
 
-Functions take data and a path stem and write ``stem.png`` and ``stem.pdf``; they do no
-physics beyond evaluating the library's laws.
+Functions take data and a path stem and write ``stem.png`` and ``stem.pdf`` (the
+animation: a ``.gif`` or ``.mp4``); they do no physics beyond evaluating the library's
+laws.
 """
 
 from __future__ import annotations
@@ -16,7 +17,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-__all__ = ["fig5_boxplots", "fig6_boxplots", "fig2_stop_laws", "fig3_frames", "fig4_joint1"]
+__all__ = [
+    "animate_run",
+    "fig5_boxplots",
+    "fig6_boxplots",
+    "fig2_stop_laws",
+    "fig3_frames",
+    "fig4_joint1",
+]
 
 
 def _save(fig, stem: str) -> list[str]:
@@ -402,3 +410,119 @@ def fig4_joint1(
         x.xaxis.set_major_locator(MaxNLocator(4))
     fig.align_ylabels(ax + zax[:1])
     return _save(fig, stem)
+
+
+_MODE_NAMES = ("MOVING", "STOPPING", "STOPPED", "RESTARTING", "DONE")
+_MODE_COLOURS = ("C2", "C3", "C3", "C1", "0.4")
+
+
+def _view(ax, a, b, radii, r_v, ha, hb, hr, dims, labels):
+    """One projection (``dims``, e.g. (0, 1) for x-y) of the zones and the human."""
+    ax.cla()
+    for h in range(ha.shape[0]):
+        xy = _stadium(ha[h, dims], hb[h, dims], hr[h])
+        ax.fill(*xy.T, color="C4", alpha=0.3, lw=0, label="human" if h == 0 else None)
+    for k in range(a.shape[0]):
+        pa, pb = a[k, dims], b[k, dims]
+        ax.fill(*_stadium(pa, pb, r_v[k]).T, color=f"C{k}", alpha=0.5, lw=0)
+        ax.plot(*_stadium(pa, pb, radii[k]).T, color=f"C{k}", ls="--", lw=1.0,
+                label=f"SZ{k + 1} ($r_{{SZ}}$ = {radii[k]:.3f} m)")
+    ax.plot(0.0, 0.0, "k+", ms=8)
+    ax.set_aspect("equal")
+    ax.set(xlabel=f"{labels[0]} [m]", ylabel=f"{labels[1]} [m]")
+
+
+def animate_run(trace: dict, out: str, every: int | None = None, fps: int = 10,
+                title: str = "") -> str:
+    """An animation of one replayed run (arrays of :class:`rssm_jax.replay.Trace`):
+    top (x-y) and side (x-z) views of the robot's zone capsules (filled, radius r_v),
+    their safety-zone outlines (dashed, r_SZ,k) and the human's capsules, the supervisor
+    state, and below γ̇, t_s, the clearance and per-joint |τ| / τ_max along the
+    reference (nominal, solid) against the IA-RNEA bound the stop was sized with
+    (shaded; both the largest over each check period). ``every`` checks per frame
+    (default: a frame per 0.1 simulated s, at most 300 frames; at 10 fps, real time). A
+    ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg (matplotlib's writers).
+    Returns ``out``.
+    """
+    from matplotlib import animation
+
+    t, mode = trace["t"], trace["mode"].astype(int)
+    C = t.size
+    dt = float(t[1] - t[0]) if C > 1 else 1.0
+    every = every or max(1, round(0.1 / dt), -(-C // 300))
+    frames = np.arange(0, C, every)
+    za, zb, radii = trace["zone_a"], trace["zone_b"], trace["radii"]
+    ha, hb, hr = trace["human_a"], trace["human_b"], trace["human_r"]
+    r_v = trace["r_v"]
+    n = trace["tau_max"].size
+
+    def per_check(x):  # (C P, n) plant-rate values -> (C, n) their max over each period
+        return x[: C * (x.shape[0] // C)].reshape(C, -1, n).max(axis=1)
+
+    ratio = per_check(np.abs(trace["tau_ref"]) / trace["tau_max"])
+    bound = per_check(np.maximum(np.abs(trace["tau_lo"]), np.abs(trace["tau_hi"])))
+    bound = bound / trace["tau_max"]
+    pts = np.concatenate([x.reshape(-1, 3) for x in (za, zb, ha, hb)])
+    pad = max(float(np.max(radii)), float(np.max(hr))) + 0.05
+    lo, hi = pts.min(0) - pad, pts.max(0) + pad
+
+    fig = plt.figure(figsize=(12, 8.5))
+    grid = fig.add_gridspec(3, 4, height_ratios=(2.2, 1, 1))
+    top, side = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:])
+    series = [fig.add_subplot(grid[1 + i // 2, 2 * (i % 2) : 2 * (i % 2) + 2]) for i in range(4)]
+    s_gd, s_ts, s_cl, s_tau = series
+    s_gd.plot(t, trace["gamma_dot"], color="k", lw=1)
+    s_gd.set(ylabel=r"$\dot\gamma$ [1/s]")
+    s_ts.plot(t, 1e3 * trace["ts"], color="C0", lw=1)
+    s_ts.set(ylabel="$t_s$ [ms]")
+    s_cl.plot(t, trace["clearance"], color="C4", lw=1)
+    s_cl.axhline(0.0, color="0.5", lw=0.8)
+    s_cl.set(ylabel="clearance [m]", xlabel="t [s]")
+    for j in range(n):
+        s_tau.fill_between(t, 0, bound[:, j], color=f"C{j}", alpha=0.12, lw=0)
+        s_tau.plot(t, ratio[:, j], color=f"C{j}", lw=0.8, label=f"joint {j + 1}")
+    s_tau.axhline(1.0, color="k", lw=0.8, ls=":")
+    s_tau.set(ylabel=r"$|\tau| / \tau_{max}$", xlabel="t [s]")
+    s_tau.legend(fontsize=6, ncol=4, loc="upper right")
+    for ax in series:
+        for m, shade in _STOP_SHADES:
+            on = mode == m
+            ax.fill_between(t, 0, 1, where=on, color=shade, alpha=0.5, lw=0,
+                            transform=ax.get_xaxis_transform())
+    s_gd.text(0.01, 0.97, "grey: stopping (dark), stopped (light)", fontsize=7,
+              transform=s_gd.transAxes, va="top")
+    cursors = [ax.axvline(t[0], color="r", lw=1) for ax in series]
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+
+    def draw(f):
+        _view(top, za[f], zb[f], radii[f], r_v, ha[f], hb[f], hr, [0, 1], "xy")
+        top.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), title="top view")
+        top.legend(fontsize=7, loc="upper left")
+        _view(side, za[f], zb[f], radii[f], r_v, ha[f], hb[f], hr, [0, 2], "xz")
+        side.set(xlim=(lo[0], hi[0]), ylim=(lo[2], hi[2]), title="side view")
+        for c in cursors:
+            c.set_xdata([t[f], t[f]])
+        fig.suptitle(
+            f"{title}  t = {t[f]:5.2f} s   {_MODE_NAMES[mode[f]]}   "
+            f"$t_s$ = {1e3 * trace['ts'][f]:.1f} ms   γ = {trace['gamma'][f]:.3f}",
+            color=_MODE_COLOURS[mode[f]],
+        )
+        return []
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    if out.endswith(".gif"):
+        writer = animation.PillowWriter(fps=fps)
+    elif out.endswith(".mp4"):
+        if not animation.FFMpegWriter.isAvailable():
+            plt.close(fig)
+            raise ValueError("--out: writing .mp4 needs ffmpeg on the PATH; use .gif")
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        plt.close(fig)
+        raise ValueError(f"--out: {out!r}: expected a .gif or .mp4 file")
+    tmp = out[: -len(".gif")] + ".tmp" + out[-4:]
+    anim.save(tmp, writer=writer, dpi=80)
+    os.replace(tmp, out)
+    plt.close(fig)
+    return out

@@ -213,8 +213,8 @@ def _period(data, acc, sup, k, inputs: RunInputs, fields, nominal: RobotModel, p
     if cfg.record_every:
         t = (k * P) * dt
         tm = supervisor.reference_timing(sup, t, cfg.supervisor)
-        rec.update(t=t, gamma=tm.gamma, mode=sup.mode, q=data.qpos, tau=taus[-1], ts=sup.ts,
-                   radii=sup.radii)
+        rec.update(t=t, gamma=tm.gamma, gamma_dot=tm.gamma_dot, mode=sup.mode, q=data.qpos,
+                   qd=data.qvel, tau=taus[-1], ts=sup.ts, radii=sup.radii)
     if cfg.record_plant:
         rec.update(plant_q=qs, plant_qd=qds, plant_qdd=qdds, ref_q=qr, ref_qd=qdr, ref_qdd=qddr)
     return (data, acc), rec
@@ -299,7 +299,7 @@ def simulate(
     the furthest stream's clock, s); on_done(runs, metrics) with the runs (int array)
     that finished at a chunk's end and their RunMetrics (numpy). The record
     (``cfg.record_every`` > 0) is a dict of numpy arrays (R, samples, ...): t, gamma,
-    mode, q, tau, ts, radii; with ``cfg.record_plant`` also plant_q, plant_qd,
+    gamma_dot, mode, q, qd, tau, ts, radii; with ``cfg.record_plant`` also plant_q, plant_qd,
     plant_qdd (executed) and ref_q, ref_qd, ref_qdd (the reference) (R, steps, n) at
     every plant step; it needs every run in one batch (slots >= R), sharded over the
     devices.

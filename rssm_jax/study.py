@@ -38,7 +38,7 @@ import numpy as np
 from rssm_jax import simulate as sim
 from rssm_jax.config import ConfigError, StudyConfig
 from rssm_jax.robot import param_box, sample_params
-from rssm_jax.trajectory import sample_task
+from rssm_jax.trajectory import Path, sample_task
 
 __all__ = [
     "PAPER_TABLE1",
@@ -130,8 +130,15 @@ def _draw(cfg: StudyConfig, robot):
 
 
 def _tasks(cfg: StudyConfig, robot, runs: int):
-    """Paths (runs,) drawn under the widest box, identical for every payload bound."""
+    """Paths (runs,) drawn under the widest box, identical for every payload bound, and
+    the runs' keys."""
     keys = _keys(cfg, runs)
+    return tasks_of(cfg, robot, keys), keys
+
+
+def tasks_of(cfg: StudyConfig, robot, keys) -> Path:
+    """The tasks (len(keys),) of the runs with these keys (each run's task depends on its
+    own key alone, so run r's is the same drawn alone or with the others)."""
     draw_fn = _draw(cfg, robot)
     draw = jax.tree.map(np.asarray, draw_fn(keys))
     # A run whose candidates all fail draws again from keys of its own (fold_in(k, 100 + a)),
@@ -155,7 +162,7 @@ def _tasks(cfg: StudyConfig, robot, runs: int):
             "(velocity/torque limits under the widest box); lower study.payload_bounds or "
             "the uncertainty"
         )
-    return jax.tree.map(jnp.asarray, draw.path), keys
+    return jax.tree.map(jnp.asarray, draw.path)
 
 
 def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):

@@ -4,8 +4,10 @@ import json
 import os
 
 import jax
+import numpy as np
 import pandas as pd
 
+from rssm_jax.cli import main
 from rssm_jax.config import load_config
 from rssm_jax.study import run_study
 
@@ -89,3 +91,20 @@ def test_a_robot_from_a_model_file_runs_end_to_end(tmp_path):
     table = open(os.path.join(out, "table1.md")).read()
     assert "(ours)" in table and "(paper)" not in table
     assert prov["robot_model"] == "../robots/ur5e.urdf"
+    # The same run replayed alone by the CLI reproduces its row, and leaves an animation
+    # and the trace of its checks beside it.
+    gif = tmp_path / "show" / "run0.gif"
+    argv = ["show", "configs/ur5e_quick.toml", "--bound", "0.5", "--run", "0", "--results", out,
+            "--out", str(gif), "--every", "100"]
+    cfg_file = tmp_path / "ur5e_1run.toml"
+    text = open("configs/ur5e_quick.toml").read()
+    cfg_file.write_text(text.replace("runs = 2", "runs = 1").replace("[0.0, 1.0]", "[0.5]")
+                        .replace("../robots/", os.path.abspath("robots") + "/"))
+    argv[1] = str(cfg_file)
+    assert main(argv) == 0
+    trace = np.load(tmp_path / "show" / "run0.npz")
+    C = trace["t"].size
+    assert trace["q"].shape == (C, 6) and trace["radii"].shape == (C, 4)
+    assert trace["plant_q"].shape == (5 * C, 6) and trace["human_a"].shape == (C, 6, 3)
+    assert float(trace["row_t_time_s"]) == runs["t_time_s"].iloc[0]
+    assert gif.stat().st_size > 10_000
