@@ -11,10 +11,12 @@ STAMP   := $(VENV)/.installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The exact tested versions (requirements-lock.txt), then the package itself on top.
+$(STAMP): pyproject.toml requirements-lock.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q -r requirements-lock.txt
+	$(BIN)/pip install -q --no-deps -e '.[dev]'
 	touch $(STAMP)
 
 test: $(STAMP)
