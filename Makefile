@@ -3,9 +3,8 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-# XLA_FLAGS: `import rssm_jax` adds the CPU fusion-emitter flag where jaxlib has it
-# (DESIGN.md §9) and one host device per CPU core (rssm_jax/_xla.py); a flag you set in
-# XLA_FLAGS yourself wins.
+# XLA_FLAGS: the CLI, the tests and the scripts call rssm_jax.configure_cpu(), which adds
+# the CPU flags MJX needs (docs/design.md §9); a flag you set in XLA_FLAGS yourself wins.
 
 .PHONY: install test lint bench bench-sim bench-study table1 robustness sweep quick figures wheelhouse clean
 
@@ -34,7 +33,7 @@ bench-sim: $(STAMP)
 bench-study: $(STAMP)
 	$(BIN)/python benchmarks/study.py $(or $(CONFIG),configs/quick.toml)
 
-# The paper's Table 1: 100 runs x 7 payload bounds (~13 min on a 2-core CPU, ~65-70 s on a GPU; see README).
+# The paper's Table 1: 100 runs x 7 payload bounds (timings: benchmarks/RESULTS.md).
 table1: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/table1.toml
 
@@ -44,7 +43,7 @@ robustness: $(STAMP)
 quick: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/quick.toml
 
-# Fig. 2-4 into results/figures/ (Fig. 3 and 4 each simulate one run, ~1 min on a CPU).
+# Fig. 2-4 into results/figures/ (Fig. 3 and 4 each simulate one run).
 figures: $(STAMP)
 	$(BIN)/python experiments/fig2.py
 	$(BIN)/python experiments/fig3.py

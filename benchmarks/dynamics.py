@@ -4,7 +4,7 @@ Prints Markdown: oracle agreement, enclosure width over the sampled hull, and ns
 evaluation single-call and vmapped over 10^3..10^6 states, with the device, versions,
 XLA_FLAGS and git commit. ``--json PATH`` also writes the figures.
 
-    make bench                        # CPU (XLA_FLAGS from the Makefile)
+    make bench                        # CPU (XLA_FLAGS from rssm_jax.configure_cpu)
     python benchmarks/dynamics.py --max-batch 1000000 --json out.json
 """
 
@@ -17,10 +17,10 @@ import platform
 import sys
 import time
 
-# isort: off
-import rssm_jax  # noqa: E402, F401  (sets the CPU XLA flag before jax is imported)
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import math
 
-# isort: off
-import rssm_jax  # noqa: F401
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

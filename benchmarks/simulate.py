@@ -16,10 +16,10 @@ import os
 import platform
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401  (sets the CPU XLA flag before jax is imported)
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

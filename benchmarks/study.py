@@ -23,10 +23,10 @@ import platform
 import tempfile
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

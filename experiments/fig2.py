@@ -5,10 +5,10 @@ python experiments/fig2.py [--out results/figures/fig2]
 
 import argparse
 
-# isort: off
-import rssm_jax  # noqa: F401  (the CPU XLA flag before jax)
-import jax
-# isort: on
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

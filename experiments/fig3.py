@@ -11,10 +11,10 @@ seconds: before it, stopping, stopped, restarting and moving again.
 import argparse
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401  (the CPU XLA flag before jax)
-import jax
-# isort: on
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

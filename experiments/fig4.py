@@ -14,10 +14,10 @@ every plant step.
 import argparse
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401  (the CPU XLA flag before jax)
-import jax
-# isort: on
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

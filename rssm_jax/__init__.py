@@ -1,120 +1,105 @@
 """rssm-jax: robust speed-and-separation monitoring, vectorised in JAX.
 
-The public API (DESIGN.md §2): single-sample, jit- and vmap-compatible functions.
-Importing the package before jax adds the CPU XLA flag MJX needs (see ``rssm_jax._xla``).
+The public API (``docs/design.md`` §2): single-sample, jit- and vmap-compatible functions.
+``import rssm_jax`` imports neither jax nor MuJoCo and changes no environment variable:
+each name below loads its module on first use. Scripts that run MJX on the CPU call
+:func:`configure_cpu` before they import jax.
 """
 
-from rssm_jax import _xla
+from __future__ import annotations
 
-_xla.apply()
+import importlib
+import importlib.metadata
+import os
 
-from rssm_jax import (  # noqa: E402
-    dynamics,
-    geometry,
-    human,
-    interval,
-    plant,
-    robot,
-    safety,
-    simulate,
-    stoptime,
-    supervisor,
-    trajectory,
-)
-from rssm_jax.dynamics import ia_rnea, regressor, rnea  # noqa: E402
-from rssm_jax.geometry import (  # noqa: E402
-    Capsule,
-    capsule_distance,
-    joint_frames,
-    pairwise_distance,
-    segment_closest_points,
-    tool_point,
-)
-from rssm_jax.human import HumanConfig, human_capsules  # noqa: E402
-from rssm_jax.interval import Interval  # noqa: E402
-from rssm_jax.robot import (  # noqa: E402
-    ParamBox,
-    RobotModel,
-    Uncertainty,
-    from_mjcf,
-    panda,
-    param_box,
-    sample_params,
-    to_mjcf,
-)
-from rssm_jax.safety import SafetyConfig, clearance, danger, zone_radii, zone_terms  # noqa: E402
-from rssm_jax.simulate import RunInputs, RunMetrics, SimConfig  # noqa: E402
-from rssm_jax.stoptime import (  # noqa: E402
-    StopTimeConfig,
-    StopTimeResult,
-    stop_margin,
-    stop_time,
-)
-from rssm_jax.trajectory import (  # noqa: E402
-    Path,
-    TaskConfig,
-    TimingState,
-    joint_state,
-    make_path,
-    nominal_timing,
-    random_task,
-    restart_timing,
-    sample_task,
-    stop_timing,
-)
+from rssm_jax._xla import configure_cpu as configure_cpu
 
-__all__ = [
-    "Capsule",
-    "HumanConfig",
-    "Interval",
-    "ParamBox",
-    "Path",
-    "RobotModel",
-    "RunInputs",
-    "RunMetrics",
-    "SafetyConfig",
-    "SimConfig",
-    "StopTimeConfig",
-    "StopTimeResult",
-    "TaskConfig",
-    "TimingState",
-    "Uncertainty",
-    "capsule_distance",
-    "clearance",
-    "danger",
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("rssm-jax")
+    except importlib.metadata.PackageNotFoundError:  # a source tree on sys.path
+        import tomllib
+
+        path = os.path.join(os.path.dirname(__file__), "..", "pyproject.toml")
+        try:
+            with open(path, "rb") as fh:
+                return tomllib.load(fh)["project"]["version"]
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "0+unknown"
+
+
+__version__ = _version()
+
+_SUBMODULES = (
     "dynamics",
-    "from_mjcf",
     "geometry",
     "human",
-    "human_capsules",
-    "ia_rnea",
     "interval",
-    "joint_frames",
-    "joint_state",
-    "make_path",
-    "nominal_timing",
-    "pairwise_distance",
-    "panda",
-    "param_box",
     "plant",
-    "random_task",
-    "regressor",
-    "restart_timing",
-    "rnea",
     "robot",
     "safety",
-    "sample_params",
-    "sample_task",
-    "segment_closest_points",
     "simulate",
-    "stop_margin",
-    "stop_time",
-    "stop_timing",
     "stoptime",
     "supervisor",
-    "to_mjcf",
-    "tool_point",
     "trajectory",
-    "zone_radii",
-    "zone_terms",
-]
+)
+# module -> the names it exports here
+_EXPORTS = {
+    "dynamics": ("ia_rnea", "regressor", "rnea"),
+    "geometry": (
+        "Capsule",
+        "capsule_distance",
+        "joint_frames",
+        "pairwise_distance",
+        "segment_closest_points",
+        "tool_point",
+    ),
+    "human": ("HumanConfig", "human_capsules"),
+    "interval": ("Interval",),
+    "robot": (
+        "ParamBox",
+        "RobotModel",
+        "Uncertainty",
+        "from_mjcf",
+        "panda",
+        "param_box",
+        "sample_params",
+        "to_mjcf",
+    ),
+    "safety": ("SafetyConfig", "clearance", "danger", "zone_radii", "zone_terms"),
+    "simulate": ("RunInputs", "RunMetrics", "SimConfig"),
+    "stoptime": ("StopTimeConfig", "StopTimeResult", "stop_margin", "stop_time"),
+    "trajectory": (
+        "Path",
+        "TaskConfig",
+        "TimingState",
+        "joint_state",
+        "make_path",
+        "nominal_timing",
+        "random_task",
+        "restart_timing",
+        "sample_task",
+        "stop_timing",
+    ),
+}
+_WHERE = {name: mod for mod, names in _EXPORTS.items() for name in names}
+
+__all__ = sorted(
+    ["__version__", "configure_cpu", *_SUBMODULES, *_WHERE],
+    key=lambda s: (s.startswith("_"), s),
+)
+
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return importlib.import_module(f"rssm_jax.{name}")
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"rssm_jax.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'rssm_jax' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

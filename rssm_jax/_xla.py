@@ -1,15 +1,13 @@
-"""XLA flags that must be set before jax is imported (DESIGN.md §9).
+"""XLA flags for MJX on the CPU, set by :func:`configure_cpu` before jax is imported.
 
-jaxlib 0.7-0.10 compile CPU code with new fusion emitters that make MJX 100-200× slower
-(jax-ml/jax#33761); ``--xla_cpu_use_fusion_emitters=false`` restores it. jaxlib 0.11
-no longer knows that flag and aborts on it, so it is added only where it exists.
+jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX 100-200× slower
+(jax-ml/jax#33761), so ``--xla_cpu_use_fusion_emitters=false`` is added where this jaxlib
+knows the flag (0.11 aborts on it).
 
-``--xla_force_host_platform_device_count`` = the CPU's cores: one XLA:CPU device runs a
-batch on about one core, and :func:`~rssm_jax.simulate.simulate` shards its runs over
-all devices, so on the CPU this is what uses every core. It also keeps each device's
-batch small, and the stop-time solver's loops run as long as their slowest lane: on the
-2-core machine 14 Table 1 lanes took 2.1 s per simulated second on 2 devices against
-8.0 s on 1 (7 devices: 5.0 s). It changes nothing on a GPU, whose devices are the default.
+``--xla_force_host_platform_device_count`` is set to the number of cores because one
+XLA:CPU device runs a batch on about one core and :func:`~rssm_jax.simulate.simulate`
+shards its runs over the devices; it changes nothing on a GPU. ``benchmarks/RESULTS.md``
+has the measurements behind both flags.
 """
 
 from __future__ import annotations
@@ -38,13 +36,33 @@ def wanted_flags() -> str:
     return " ".join(flags)
 
 
-def apply() -> None:
-    """Adds each of :func:`wanted_flags` to XLA_FLAGS unless jax is already imported or
-    the user set that flag; a no-op on GPU-only behaviour."""
-    if "jax" in sys.modules:
-        return
-    current = os.environ.get("XLA_FLAGS", "")
+def _with_flags(current: str) -> str:
     for flag in wanted_flags().split():
         if flag.split("=")[0] not in current:
             current = f"{current} {flag}".strip()
-    os.environ["XLA_FLAGS"] = current
+    return current
+
+
+def configure_cpu() -> str:
+    """Adds each of :func:`wanted_flags` to ``XLA_FLAGS`` that is not there yet (a flag you
+    set yourself wins) and returns the new value.
+
+    Call it before jax is imported, since XLA reads ``XLA_FLAGS`` once; the CLI, the
+    Makefile targets, the tests and the scripts in ``experiments/`` and ``benchmarks/`` do.
+    ``import rssm_jax`` alone changes nothing.
+
+    Raises:
+        RuntimeError: jax is already imported and a wanted flag is missing from
+            ``XLA_FLAGS`` (calling it again after it took effect is fine).
+    """
+    current = os.environ.get("XLA_FLAGS", "")
+    new = _with_flags(current)
+    if new == current:
+        return current
+    if "jax" in sys.modules:
+        raise RuntimeError(
+            "rssm_jax.configure_cpu() must be called before jax is imported; missing from "
+            f"XLA_FLAGS: {new[len(current):].strip()} (or set them in the environment)"
+        )
+    os.environ["XLA_FLAGS"] = new
+    return new

@@ -1,5 +1,5 @@
-"""``python -m rssm_jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N]
-[--slots N] [--device cpu|gpu]``.
+"""``rssm-jax run|robustness CONFIG [--out DIR] [--runs N] [--chunk-runs N] [--slots N]
+[--device cpu|gpu]`` (``python -m rssm_jax`` is the same).
 
 Compiled chunks are kept in XLA's persistent cache (``RSSM_JAX_CACHE``, default
 ``~/.cache/rssm_jax/xla``; empty: off), so rerunning or resuming a config compiles less.
@@ -17,7 +17,7 @@ import time
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m rssm_jax", description=__doc__)
+    ap = argparse.ArgumentParser(prog="rssm-jax", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, text in (
         ("run", "run (or resume) a study config"),
@@ -59,15 +59,13 @@ def main(argv=None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    # isort: off
-    import rssm_jax  # noqa: F401  (the CPU XLA flag before jax)
+    from rssm_jax import configure_cpu
+
+    configure_cpu()  # XLA reads its flags once, when jax is imported
     import jax
 
-    # isort: on
-
     jax.config.update("jax_enable_x64", True)
-    # XLA's persistent cache: a rerun of a config skips the chunk's compile (on the 2-core
-    # CPU the quick study's first chunk went from 28.7 s to 10.9 s; the rest is tracing).
+    # XLA's persistent cache lets a rerun of a config skip the chunk's compile;
     # RSSM_JAX_CACHE="" turns it off.
     cache = os.environ.get("RSSM_JAX_CACHE", os.path.expanduser("~/.cache/rssm_jax/xla"))
     if cache:
@@ -95,7 +93,7 @@ def main(argv=None) -> int:
 
     try:
         if args.cmd == "robustness":
-            if args.robots < 1:
+            if not 1 <= args.robots <= 100000:
                 raise ConfigError(f"--robots: {args.robots} is outside [1, 100000]")
             prov = run_robustness(cfg, args.out, args.robots, devices=devices, progress=say)
         else:

@@ -1,14 +1,14 @@
-"""Test set-up: float64, the CPU fusion-emitter workaround (DESIGN.md §9), small batches."""
+"""Test set-up: the CPU, float64, MJX's CPU XLA flags (``docs/design.md`` §9), small batches."""
 
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
-# Before the first jax import: the CPU fusion-emitter flag, where this jaxlib has it.
-# isort: off
-import rssm_jax  # noqa: E402, F401
+import rssm_jax  # noqa: E402
+
+rssm_jax.configure_cpu()  # before jax is imported
+
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

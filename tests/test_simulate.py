@@ -119,7 +119,9 @@ def test_horizon_shorter_than_task_is_an_error():
 SHARDED = textwrap.dedent(
     """
     import dataclasses
-    import rssm_jax, jax, numpy as np
+    import rssm_jax
+    rssm_jax.configure_cpu()
+    import jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import test_simulate as ts
     from rssm_jax import simulate as sim
@@ -131,8 +133,8 @@ SHARDED = textwrap.dedent(
     one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1],
                           slots=2)
     # ... and run at once on two devices with the reference stop-time path (every grid
-    # point in full, screen=0), so this checks the screened search's parity too (issue
-    # 6): all of it changes nothing but the order of float operations.
+    # point in full, screen=0), so this checks the screened search's parity too: all of
+    # it changes nothing but the order of float operations.
     cfg = ts._cfg(HumanConfig())
     ref = dataclasses.replace(cfg, stop_time=dataclasses.replace(cfg.stop_time, screen=0))
     assert cfg.stop_time.screened and not ref.stop_time.screened

@@ -1,9 +1,6 @@
 """Paths, timing laws (eq. 3-4), interval enclosures and random tasks."""
 
-# isort: off
-import rssm_jax  # noqa: F401  (sets the CPU XLA flag before jax is imported)
 import jax  # noqa: E402
-# isort: on
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
