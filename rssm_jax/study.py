@@ -16,7 +16,7 @@ Layout of ``out_dir`` (default ``results/<study.name>``):
 
 Seeds: run r's task and human phase come from ``fold_in(seed, r)`` and are the same for
 every payload bound; its true robot is drawn inside that bound's box. Tasks are checked
-against the widest box of the study (DESIGN.md §4).
+against the widest box of the study (``docs/design.md`` §4).
 """
 
 from __future__ import annotations
@@ -245,6 +245,16 @@ def run_study(
 ) -> dict:
     """Runs (or resumes) every chunk of ``cfg`` and writes the artefacts; returns the
     provenance dict. ``progress`` receives one line per chunk event."""
+    pending = []  # the first chunk's compile, running in a thread
+    try:
+        return _run_study(cfg, out_dir, devices, progress, pending)
+    finally:
+        # Return, also on an error, with no thread of ours still compiling, so that the
+        # caller can exit normally.
+        concurrent.futures.wait(pending)
+
+
+def _run_study(cfg, out_dir, devices, progress, pending: list) -> dict:
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     chunk_dir = os.path.join(out_dir, "chunks")
@@ -272,7 +282,7 @@ def run_study(
             say(f"runs {runs.start}-{runs.stop - 1}: {len(kept)} lanes resumed from {partial}")
         todo.append((path, runs, partial, kept))
     compiled = None
-    # The first chunk's programs compile (20-25 s on a GPU) while the tasks are drawn
+    # The first chunk's programs compile while the tasks are drawn
     # and the inputs built; jax's cache then serves simulate(). (A chunk whose partial
     # file holds every lane simulates nothing.)
     left = [(r, len(r) * len(bounds) - len(k)) for _, r, _, k in todo]
@@ -283,6 +293,7 @@ def run_study(
             sim.compile_chunks, _batch_shapes(cfg, robot, first, n_first), robot, simcfg,
             devices, slots,
         )
+        pending.append(compiled)
         ahead.shutdown(wait=False)
     paths, keys = _tasks(cfg, robot, R)
     say(f"{R} tasks drawn ({time.perf_counter() - t0:.1f} s)")
@@ -343,9 +354,14 @@ def run_study(
 
 
 def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dict:
-    """provenance.json: the config and its hash, device, versions, XLA_FLAGS, commit and
-    the wall time since t0 (perf_counter s); returns the dict."""
+    """provenance.json: the config and its hash, device, versions, XLA_FLAGS, commit, the
+    command line, the UTC time it was written and the wall time since t0 (perf_counter s);
+    returns the dict."""
+    import datetime
+
     import mujoco
+
+    import rssm_jax
 
     dev = jax.devices()[0]
     prov = dict(
@@ -354,11 +370,14 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
         config_sha256=cfg.digest(),
         **extra,
         device=f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
+        rssm_jax=rssm_jax.__version__,
         jax=jax.__version__,
         mujoco=mujoco.__version__,
         python=platform.python_version(),
         XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
         git_commit=git_commit(),
+        argv=list(sys.argv),
+        utc=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         wall_s=round(time.perf_counter() - t0, 1),
     )
     _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))

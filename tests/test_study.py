@@ -1,11 +1,14 @@
 """A study run end to end on the CPU, and its resumption after an interruption."""
 
+import datetime
 import json
 import os
+import sys
 
 import jax
 import pandas as pd
 
+import rssm_jax
 from rssm_jax.config import load_config
 from rssm_jax.study import run_study
 
@@ -41,7 +44,16 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
         "fig6.pdf",
     ):
         assert os.path.getsize(os.path.join(out, name)) > 0
-    assert prov["config_sha256"] == cfg.digest() and prov["XLA_FLAGS"] is not None
+    assert prov["config_sha256"] == cfg.digest()
+    with open(os.path.join(out, "provenance.json")) as fh:
+        assert json.load(fh) == json.loads(json.dumps(prov))
+    # The flags the tests run under (conftest's configure_cpu), the version and the call.
+    assert prov["XLA_FLAGS"] == os.environ["XLA_FLAGS"]
+    assert "--xla_force_host_platform_device_count" in prov["XLA_FLAGS"]
+    assert prov["rssm_jax"] == rssm_jax.__version__ and prov["argv"] == sys.argv
+    written = datetime.datetime.fromisoformat(prov["utc"])
+    age = datetime.datetime.now(datetime.UTC) - written
+    assert written.tzinfo is not None and datetime.timedelta(0) <= age < datetime.timedelta(hours=1)
     # An interruption while the chunk ran, after run 0 was done: the chunk's partial file
     # holds run 0's row; the chunk file and the artefacts are gone.
     chunk = os.path.join(out, "chunks", "chunk_0000.json")
