@@ -1,8 +1,8 @@
-"""Typed, validated study configs read from TOML (DESIGN.md §8, issue 5).
+"""Typed, validated study configs read from TOML (``docs/design.md`` §8).
 
 A config file has the tables ``[study]``, ``[task]``, ``[uncertainty]``, ``[human]``,
 ``[safety]``, ``[stop_time]`` and ``[plant]``; every key is optional and defaults to the
-paper's setting (or DESIGN.md §8 where the paper is silent). Unknown tables or keys, wrong
+paper's setting (or ``docs/design.md`` §8 where the paper is silent). Unknown tables or keys, wrong
 types and out-of-range values raise :class:`ConfigError` with a one-line message naming
 the key (``table.key``) and what is allowed. Loading writes nothing.
 

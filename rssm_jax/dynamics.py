@@ -1,6 +1,6 @@
 """Inverse dynamics: RNEA, the joint-torque regressor and interval RNEA (IA-RNEA).
 
-Conventions (DESIGN.md §3): joint frames of :class:`~rssm_jax.robot.RobotModel`, revolute
+Conventions (``docs/design.md`` §3): joint frames of :class:`~rssm_jax.robot.RobotModel`, revolute
 joints about local z, gravity ``robot.gravity`` in the base frame, friction
 ``τ_f = fv q̇ + fc sign(q̇)`` (the Coulomb term is the set [-fc, fc] at q̇ = 0 in the
 interval versions).
@@ -24,13 +24,12 @@ IA-RNEA methods (Giusti & Nainer 2022 and two tighter forms):
     τ = Y(q, q̇, q̈) π + τ_f with π_j = m_j (1, c_j, P(c_j)) + (0, 0, I_c,j): per link a
     mass times a quadratic in the CoM plus a linear term in the inertia, summed over
     independent links, so the hull over the original (m, c, I_c) box is the sum of
-    per-term ranges (the quadratic enclosed by its centred form, exact to O(r²)). This
-    departs from DESIGN.md §3, which takes Y π_mid ± |Y| π_rad over the π-box: that hull
-    forgets that m, m c and I_O share m and c and was wider than ``naive`` on the wrist
-    joints. Y has the closed form of Khalil & Dombre / Pinocchio's
-    ``computeJointTorqueRegressor``: block (i, j ≥ i) = u_ijᵀ A_n,j + w_ijᵀ A_f,j with the
-    link-j wrench maps A from its velocity and acceleration, u_ij = R_jᵀ z_i and
-    w_ij = R_jᵀ (z_i × (o_j − o_i)). O(N²), trivial for N = 7.
+    per-term ranges (the quadratic enclosed by its centred form, exact to O(r²)). It is
+    not Y π_mid ± |Y| π_rad over the π-box, because that box forgets that m, m c and I_O
+    share m and c, and came out wider than ``naive`` on the wrist joints. Y has the closed
+    form of Khalil & Dombre / Pinocchio's ``computeJointTorqueRegressor``: block
+    (i, j ≥ i) = u_ijᵀ A_n,j + w_ijᵀ A_f,j with the link-j wrench maps A from its velocity
+    and acceleration, u_ij = R_jᵀ z_i and w_ij = R_jᵀ (z_i × (o_j − o_i)). O(N²), trivial for N = 7.
 
 All functions are single-sample, jit- and vmap-compatible.
 """

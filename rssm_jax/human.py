@@ -1,4 +1,4 @@
-"""The simulated human (paper Sect. 4.1, DESIGN.md §6): six capsules walking a line.
+"""The simulated human (paper Sect. 4.1, ``docs/design.md`` §6): six capsules walking a line.
 
 A kinematic tree in the spirit of Pereira & Althoff 2017: head, chest and two arms (upper
 arm, forearm), each a capsule (:class:`~rssm_jax.geometry.Capsule`), rigid in a body frame
@@ -95,7 +95,7 @@ class HumanConfig:
     5 s half cycle, and the hands then stay below 1.6 m/s while turning), floor_z −0.80 m.
 
     Body (defaults, see the module docstring): head_radius 0.12, chest_radius 0.17,
-    arm_radius 0.06 m (DESIGN.md §8); head_z (1.58, 1.68) and chest_z (1.05, 1.30) m, the
+    arm_radius 0.06 m (``docs/design.md`` §8); head_z (1.58, 1.68) and chest_z (1.05, 1.30) m, the
     segment endpoints on the body axis above the floor; shoulder (0.0, 0.20, 1.42) m, the
     left shoulder in the body frame; upper_arm_length 0.30, forearm_length 0.30 m;
     upper_arm_dir (0.1, 0.25, −1.0), forearm_dir (1.0, 0.15, 0.15), the left arm's

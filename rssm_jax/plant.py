@@ -13,15 +13,12 @@ kp e)`` with the nominal friction in the same smoothed form (so a run whose true
 the nominal one tracks to the integrator's error), saturated at ±τ_max.
 
 The plant has no joint-limit constraint: MuJoCo's constraint solver is disabled, as
-contacts are. A task's waypoints lie inside the joint ranges and each segment between
-two is monotone (a quintic blend), and stops and restarts move along the path, so only
-tracking error could reach a limit; every run records how close it came
-(``RunMetrics.min_limit_margin``, rad, negative if it left its range; Table 1's 700
-runs kept at least 0.087 rad). The solver's rows of the seven limits, never active, cost
-time and nothing else: ``benchmarks/plant.py --lanes 8`` on one device of the 2-core
-Xeon gave 294 against 177 µs per step (medians; a second run 440 against 330) and the
-same q to the bit after 200 steps. Without the solver the CPU's Table 1 agrees with
-the H200 reference run (made with it) to 3.1e-12, every integer equal, as with it.
+contacts are, because its rows of the seven limits are never active and cost time only
+(``benchmarks/plant.py``; figures in ``benchmarks/RESULTS.md``). A task's waypoints lie
+inside the joint ranges, each segment between two is monotone (a quintic blend), and
+stops and restarts move along the path, so only tracking error could reach a limit;
+every run records how close it came (``RunMetrics.min_limit_margin``, rad, negative if
+it left its range).
 """
 
 from __future__ import annotations

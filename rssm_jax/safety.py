@@ -11,7 +11,7 @@ d_kh the segment-segment distance (Ericson 2004) and r_h the human capsule's rad
 Zone points are named after :func:`rssm_jax.geometry.point_names`: ``base``, ``link{k}``
 for the origin of joint frame k − 1 (0-based; MuJoCo body ``link{k}`` of
 :func:`~rssm_jax.robot.to_mjcf`, Craig's frame k of the modified DH table), ``flange`` and
-``tool`` (the tool point). The Panda zones (:data:`PANDA_ZONES`, DESIGN.md §6):
+``tool`` (the tool point). The Panda zones (:data:`PANDA_ZONES`, ``docs/design.md`` §6):
 
 ==== ======================= =========================================================
 SZ1  ``link2`` → ``link4``   shoulder (joint frame 1, same origin as frame 0, z 0.333 m)
@@ -116,7 +116,7 @@ def _concrete(x):
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class SafetyConfig:
-    """Parameters of eq. 2 and the zones (defaults DESIGN.md §6, §8).
+    """Parameters of eq. 2 and the zones (defaults: ``docs/design.md`` §6, §8).
 
     Leaves (traceable, so a batch may vary them): t_r 0.005 s (reaction time, one
     200 Hz supervisor period), xi 0.01 m (perception and measurement errors ξ), r_v

@@ -15,8 +15,8 @@ of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
 :func:`default_slots`): a finished run's lane takes the next run at a chunk's end. Each
 device streams its share in a thread of its own (one device: the calling thread), so
 the same code runs on all local GPUs or, on a CPU, on the one host device per core that
-``import rssm_jax`` asks for (``rssm_jax._xla``;
-``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it). A recorded
+:func:`rssm_jax.configure_cpu` asks for
+(``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it). A recorded
 simulation is one batch ``NamedSharding``-ed over the devices.
 """
 
@@ -115,7 +115,7 @@ class RunInputs:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class RunMetrics:
-    """Per-run results (DESIGN.md §7, paper Table 1).
+    """Per-run results (``docs/design.md`` §7, paper Table 1).
 
     ts_ms: mean stop time over the checks while moving (ms); r_sz (K,): mean zone radii
     over those checks (m); t_time_s: T-TIME, when γ reached 1 (s; inf if never);
@@ -126,9 +126,8 @@ class RunMetrics:
     plant's distance to its joint ranges, min_i min(q_i − q_lo,i, q_hi,i − q_i) (rad; < 0:
     the run left its range, which the plant, with no joint-limit constraint
     (:mod:`rssm_jax.plant`), would not stop); done: reached the end within the horizon. The
-    plant-step metrics end with the task (the check that finds it DONE): before, they
-    ran on while the batch's other runs finished, so a run's max_error depended on its
-    batch (4 of Table 1's 700 runs changed by up to 1.1 %; nothing else did).
+    plant-step metrics end with the task (the check that finds it DONE), so that a run's
+    metrics do not depend on the other runs of its batch.
     """
 
     ts_ms: jax.Array
@@ -259,11 +258,10 @@ _lane_metrics = jax.jit(jax.vmap(_metrics))
 
 def default_slots(lanes: int, devices=None) -> int:
     """The batch :func:`simulate` streams ``lanes`` runs through by default: all of them
-    on accelerators (a check costs about the same for 100 lanes as for 700 there), 8
-    per device on a CPU, where a check costs in proportion to the lanes, finished or not,
-    and the batched solve took 1.11 ms per lane at 8 lanes, 3.21 ms at 16 and 2.76 ms at
-    32 (``benchmarks/solver.py --lanes 8,16,32 --screens 1``, one device of the 2-core
-    Xeon; XLA vectorises 8 float64 lanes at once)."""
+    on accelerators, where a check costs about the same for 100 lanes as for 700, and 8
+    per device on a CPU, where a check costs in proportion to its lanes, finished or not,
+    and XLA vectorises 8 float64 lanes at once (``benchmarks/solver.py --lanes 8,16,32``;
+    figures in ``benchmarks/RESULTS.md``)."""
     devices = list(jax.devices()) if devices is None else list(devices)
     if devices[0].platform != "cpu":
         return lanes
@@ -391,8 +389,8 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     inputs: RunInputs (R,) whose leaves may be abstract (``jax.ShapeDtypeStruct``, e.g.
     from ``jax.eval_shape``): only shapes and dtypes are used. So a caller can compile
     in a thread while it computes the real inputs; jax's in-memory cache then serves
-    simulate's calls (the study overlaps this compile, 20-25 s on a GPU, with drawing
-    its tasks). Each program of each stream compiles in a thread of its own.
+    simulate's calls (the study overlaps this compile with drawing its tasks). Each
+    program of each stream compiles in a thread of its own.
     """
     cfg = SimConfig() if cfg is None else cfg
     R = int(jax.tree.leaves(inputs)[0].shape[0])
@@ -471,9 +469,9 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
     run_of_slot = np.array([q.take(i) for _ in range(S)])
     slot_inputs = lanes(run_of_slot)
     fields, carry = _init_lanes(pl, nominal, slot_inputs, cfg)
-    # Every chunk's carry under the one sharding the first was compiled for: over
-    # several devices the chunk's outputs come back with a sharding of another spelling,
-    # which made the second chunk compile again (seen: 28 s of 103 s on 2 CPU devices).
+    # Every chunk's carry goes back under the one sharding the first was compiled for,
+    # since over several devices the outputs come back with a sharding of another
+    # spelling and the second chunk would compile again.
     fields, carry = jax.device_put((fields, carry), batched)
     idle = run_of_slot < 0
     if idle.any():  # more slots than runs left: parked

@@ -1,4 +1,4 @@
-"""The stop-time problem (paper eq. 9-10, DESIGN.md §5) and its batched solver.
+"""The stop-time problem (paper eq. 9-10, ``docs/design.md`` §5) and its batched solver.
 
 Given a path, the timing state (γ*, γ̇*, γ̈*) at t* and a dynamic model, the stop time T
 (s) is the shortest stop of the law of eq. 3 whose joint torques stay inside τ_max for
@@ -50,14 +50,13 @@ Restarts (:func:`restart_time`): the same solver times the restart ramp of
 :func:`~rssm_jax.trajectory.restart_timing` from rest (γ̇ from 0 to 1 / t_n in T): the
 shortest ramp whose torques stay inside the limits, searched on scale × [t_min, t_wc]
 with scale = t_ramp_min / t_min (a :class:`Transition` carries which law a lane times,
-so one batched solve serves runs that stop and runs that restart). A fixed 0.5 s ramp
-from a pose near the gravity limit demanded up to 3.8 τ_max in the closed loop (the
-plant saturated and left its path); the solved ramp is torque-feasible at its samples.
-In ``continuous`` mode a ramp is still checked at its K samples, not certified over
-sub-intervals: a ramp covers ~10× the γ-range of a stop, and over such a range the
-enclosure of q alone is so wide that no ramp certifies (T = 1.4 s at γ = 0.467 on the
-Panda: m = 3.29 over sub-intervals against 5e-4 at the samples). The stop, which is what
-keeps the human safe, keeps its certificate.
+so one batched solve serves runs that stop and runs that restart). The ramp is solved
+because a ramp of fixed duration from a pose near the gravity limit can demand more than
+τ_max; the solved ramp is torque-feasible at its samples. In ``continuous`` mode a ramp
+is still checked at its K samples, not certified over sub-intervals, because a ramp covers
+about ten times the γ-range of a stop and over such a range the enclosure of q alone is
+too wide for any ramp to certify. The stop, which is what keeps the human safe, keeps
+its certificate.
 
 Bad input, documented: T <= 0, T_prev outside [t_min, t_wc], γ* outside [0, 1], γ̇* < 0,
 or a non-finite value in the state, T, T_prev or the path raise a ValueError naming it
@@ -959,7 +958,7 @@ def stop_time(
 def restart_time(
     model, path: Path, gamma0, t_n, t_ramp_min, cfg: StopTimeConfig | None = None
 ) -> StopTimeResult:
-    """The shortest torque-feasible restart ramp from rest at γ0 (DESIGN.md §4's restart
+    """The shortest torque-feasible restart ramp from rest at γ0 (``docs/design.md`` §4's restart
     law, γ̇ from 0 to 1 / t_n): ts (s) in [t_ramp_min, t_ramp_min t_wc / t_min], searched
     as :func:`stop_time` searches T (same grid, Newton and ``cfg.mode``) with eq. 9 reduced
     to the shortest ramp. feasible=False (ts the longest ramp) when none is: the robot

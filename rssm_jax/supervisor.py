@@ -1,4 +1,4 @@
-"""The 200 Hz supervisor: MOVING → STOPPING → STOPPED → RESTARTING → MOVING (DESIGN.md §6).
+"""The 200 Hz supervisor: MOVING → STOPPING → STOPPED → RESTARTING → MOVING (docs/design.md §6).
 
 The reference motion follows a timing *law* γ(t) (:class:`Law`): the nominal law, the
 restart law (a quintic ramp of γ̇ then nominal) or the stop law of eq. 3 from the state at
@@ -14,8 +14,8 @@ t* = t0 + t_r. A check at t0 (:func:`check`):
   with T the stop time from rest (the zone the robot has the moment it restarts), clears
   every human capsule by ``hysteresis``, and a torque-feasible restart ramp exists: its
   duration is solved at this check (:func:`~rssm_jax.stoptime.restart_time`, at least
-  ``t_ramp``). A fixed ramp is not safe to use: from a pose near the gravity limit the
-  0.5 s ramp demanded up to 3.8 τ_max and the plant left its path. The same batched solve
+  ``t_ramp``), because a fixed ramp from a pose near the gravity limit can demand more
+  than τ_max. The same batched solve
   serves the runs that move (a stop) and those that wait (a restart).
 * A run starts STOPPED at γ = 0 and starts its task, on the nominal law, at the first
   check that clears (a robot must not start inside a human's zone).

@@ -1,4 +1,4 @@
-"""Paths, timing laws and random tasks (paper Sect. 3.1, DESIGN.md §4).
+"""Paths, timing laws and random tasks (paper Sect. 3.1, ``docs/design.md`` §4).
 
 A task is a joint-space path ``q(γ)``, γ ∈ [0, 1], through ``W + 1`` waypoints (a ready
 pose then ``W`` random ones) joined by quintic rest-to-rest segments of equal length in γ,
@@ -250,7 +250,7 @@ def nominal_timing(t, t_n) -> TimingState:
 
 
 def stop_coefficients(v0, a0, T):
-    """c3, c4, c5 of the stop law (DESIGN.md §4) for γ̇* = v0, γ̈* = a0, stop time T (s)."""
+    """c3, c4, c5 of the stop law (``docs/design.md`` §4) for γ̇* = v0, γ̈* = a0, stop time T (s)."""
     c3 = -(a0 * T + 2.0 * v0) / T**2
     c4 = (3.0 * a0 * T + 8.0 * v0) / (4.0 * T**3)
     c5 = -(a0 * T + 3.0 * v0) / (5.0 * T**4)

@@ -1,10 +1,7 @@
 """The stop-time margin and solver (eq. 9-10): optimality against a dense scan,
 monotonicity in the payload bound, the continuous certificate at 1 kHz, bad input."""
 
-# isort: off
-import rssm_jax  # noqa: F401  (sets the CPU XLA flag before jax is imported)
 import jax  # noqa: E402
-# isort: on
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -71,7 +68,7 @@ def box(robot):
 
 @pytest.fixture(scope="module")
 def tasks(robot):
-    # Tasks drawn under the widest box of the payload sweep below (DESIGN.md §4).
+    # Tasks drawn under the widest box of the payload sweep below (``docs/design.md`` §4).
     wide = _box(robot, 1.5)
     cfg = TaskConfig()
     return [random_task(jax.random.PRNGKey(100 + i), robot, wide, cfg) for i in range(N_TASKS)]
