@@ -1,6 +1,6 @@
 """XLA flags for MJX on the CPU, set by :func:`configure_cpu` before jax is imported.
 
-jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX 100-200× slower
+jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX far slower
 (jax-ml/jax#33761), so ``--xla_cpu_use_fusion_emitters=false`` is added where this jaxlib
 knows the flag (0.11 aborts on it).
 
