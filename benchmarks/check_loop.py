@@ -1,4 +1,4 @@
-"""A stream's checks three ways: the library's chunk against two programs per check (issue 6).
+"""A stream's checks three ways: the library's chunk against two programs per check.
 
     python benchmarks/check_loop.py [--lanes 8] [--checks 40] [--reps 3]
 
@@ -8,8 +8,8 @@
 - fused: ``simulate._run_chunk``, one program, a scan over the checks (the library's);
 - split, flat: per check the batched check and the batched plant period as two
   programs over flat leaf lists, called from a host loop (``edcc4e1``'s accelerator
-  path, deleted from the library in session 7: unmeasured on a GPU, and here 1.2-1.5x
-  the fused chunk's time per check);
+  path, no longer in the library: unmeasured on a GPU, and on the CPU 1.2-1.5x the fused
+  chunk's time per check);
 - split, pytrees: the same two programs taking the pytrees themselves (``f05d20d``),
   whose MJX dataclasses flatten in Python at every call (on an H100, 2.85 ms per check
   more than the fused chunk: ``benchmarks/RESULTS.md`` item 15).

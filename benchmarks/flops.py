@@ -1,5 +1,5 @@
 """Floating-point operations of one rnea, one ia_rnea and one stop-time solve, counted
-from the jaxpr (issue 6's floor).
+from the jaxpr (the arithmetic floor of the timings).
 
     python benchmarks/flops.py
 

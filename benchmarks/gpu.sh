@@ -3,8 +3,8 @@
 # lacks mujoco (the device image): wheels carried in .whl (`make wheelhouse`) go to
 # /tmp/site. Logs, JSON and tarballs go to $OUT (default ./gpu_out).
 #
-#   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
-#   bash benchmarks/gpu.sh solver table1               # issue 6: solve paths, make table1
+#   bash benchmarks/gpu.sh sim20 dynamics stoptime     # kernel and closed-loop figures
+#   bash benchmarks/gpu.sh solver table1               # solve paths, make table1
 #   bash benchmarks/gpu.sh robustness
 #   bash benchmarks/gpu.sh checkloop table1            # the chunk against two split loops; Table 1
 # Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_SOLVER, T_LOOP, T_TABLE1, T_ROBUSTNESS (or T_STUDY);

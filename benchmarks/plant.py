@@ -1,4 +1,4 @@
-"""The MJX plant step with and without MuJoCo's constraint solver (issue 6).
+"""The MJX plant step with and without MuJoCo's constraint solver.
 
     python benchmarks/plant.py [--lanes 8,700] [--steps 200] [--reps 7]
 

@@ -1,5 +1,5 @@
 """A study's batch sharded over 1, 2, 4, ... and all local devices: wall time, scaling
-efficiency and per-run parity with one device (issue 7).
+efficiency and per-run parity with one device.
 
     python benchmarks/scaling.py configs/table1.toml --runs 800       # a multi-GPU host
     XLA_FLAGS=--xla_force_host_platform_device_count=4 \\

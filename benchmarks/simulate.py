@@ -1,6 +1,6 @@
 """Closed-loop MJX simulation with the paper's defaults: a metrics table and wall time.
 
-    python benchmarks/simulate.py --runs 20                 # issue 4's 20-run check
+    python benchmarks/simulate.py --runs 20                 # the 20-run check
     python benchmarks/simulate.py --runs 20 --json m.json   # also the per-run metrics
 
 Runs: random tasks (seeded), true robots drawn in the Sect. 4.1 box with payload in

@@ -1,4 +1,4 @@
-"""The stop-time solve's paths side by side (issue 6): the reference grid (every grid
+"""The stop-time solve's paths side by side: the reference grid (every grid
 point in full, ``screen=0``) against the screened grid search (``screen`` >= 1), on the
 same batch of states, with their parity; and ia_rnea's throughput against its floor.
 

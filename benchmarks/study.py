@@ -1,4 +1,4 @@
-"""Times one study config by stage on the device it runs on (issue 6).
+"""Times one study config by stage on the device it runs on.
 
     python benchmarks/study.py configs/quick.toml [--runs N] [--json F]
 
