@@ -51,6 +51,16 @@ def test_missing_file(tmp_path, capsys):
     assert "no such config file" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("robots", [0, 100_001])
+def test_robots_outside_its_range_is_an_error(tmp_path, capsys, monkeypatch, robots):
+    monkeypatch.setenv("RSSM_JAX_CACHE", "")  # leave this process's jax config alone
+    out = tmp_path / "out"
+    args = ["robustness", "configs/quick.toml", "--robots", str(robots), "--out", str(out)]
+    assert main(args) == 2
+    assert f"error: --robots: {robots} is outside [1, 100000]" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_keys_that_cannot_work_together_are_a_config_error():
     cfg = parse_config({"safety": {"v_h": 1.0}})  # each key in range
     with pytest.raises(ConfigError, match="safety.v_h"):
