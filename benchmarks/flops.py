@@ -1,5 +1,5 @@
 """Floating-point operations of one rnea, one ia_rnea and one stop-time solve, counted
-from the jaxpr (issue 6's floor).
+from the jaxpr (the arithmetic floor of the timings).
 
     python benchmarks/flops.py
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import math
 
-# isort: off
-import rssm_jax  # noqa: F401
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,5 +1,5 @@
 """A study's batch sharded over 1, 2, 4, ... and all local devices: wall time, scaling
-efficiency and per-run parity with one device (issue 7).
+efficiency and per-run parity with one device.
 
     python benchmarks/scaling.py configs/table1.toml --runs 800       # a multi-GPU host
     XLA_FLAGS=--xla_force_host_platform_device_count=4 \\
@@ -18,10 +18,10 @@ import json
 import os
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

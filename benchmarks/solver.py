@@ -1,4 +1,4 @@
-"""The stop-time solve's paths side by side (issue 6): the reference grid (every grid
+"""The stop-time solve's paths side by side: the reference grid (every grid
 point in full, ``screen=0``) against the screened grid search (``screen`` >= 1), on the
 same batch of states, with their parity; and ia_rnea's throughput against its floor.
 
@@ -21,10 +21,10 @@ import os
 import platform
 import time
 
-# isort: off
-import rssm_jax  # noqa: F401  (sets the CPU XLA flag before jax is imported)
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
 import jax  # noqa: E402
-# isort: on
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,17 +1,19 @@
-"""Typed, validated study configs read from TOML (DESIGN.md §8, issue 5).
+"""Typed, validated study configs read from TOML (``docs/design.md`` §8).
 
 A config file has the tables ``[study]``, ``[robot]``, ``[task]``, ``[uncertainty]``,
 ``[human]``, ``[safety]``, ``[stop_time]`` and ``[plant]``; every key is optional and
-defaults to the paper's setting (or DESIGN.md §8 where the paper is silent).
+defaults to the paper's setting (or ``docs/design.md`` §8 where the paper is silent).
 
 ``[robot]`` is the paper's Panda (Table A1) unless ``model`` names an MJCF (``.xml``) or
 URDF (``.urdf``) file, relative to the config file: ``joints`` or ``tool_site`` choose
 its arm, ``tau_max``/``qd_max`` give or replace its limits, ``ready`` is the tasks' start
 pose (default: the Panda's ready pose, else mid-range) and ``zones`` the safety zones as
 (start, end) frame pairs (``base``, ``link1``..``linkN``, ``flange``, ``tool``; required
-for a model file). The config's hash covers the model file's content. Unknown tables or keys, wrong
-types and out-of-range values raise :class:`ConfigError` with a one-line message naming
-the key (``table.key``) and what is allowed. Loading writes nothing.
+for a model file). The config's hash covers the model file's content.
+
+Unknown tables or keys, wrong types and out-of-range values raise :class:`ConfigError`
+with a one-line message naming the key (``table.key``) and what is allowed. Loading
+writes nothing.
 
 The parsed :class:`StudyConfig` builds the library's configs: :meth:`StudyConfig.sim`
 (``SimConfig`` with plant, stop-time, safety, human and supervisor parts),
