@@ -53,6 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rssm_jax._util import static as _static
 from rssm_jax.geometry import Capsule
 
 __all__ = [
@@ -75,10 +76,6 @@ CAPSULE_NAMES = (
 )
 
 _P1_MAX = 1.875  # max of the smoothstep's derivative p'(u) = 30 u² (1 − u)², at u = 1/2
-
-
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
 
 
 @jax.tree_util.register_dataclass

@@ -24,6 +24,8 @@ from collections.abc import Iterator
 import jax
 import jax.numpy as jnp
 
+from rssm_jax._util import concrete
+
 __all__ = [
     "Interval",
     "outward_rounding",
@@ -125,7 +127,7 @@ class Interval:
             raise ValueError(f"Interval: lo has shape {lo.shape} but hi has shape {hi.shape}")
         dtype = jnp.result_type(lo, hi, float)
         lo, hi = lo.astype(dtype), hi.astype(dtype)
-        if check and not isinstance(lo, jax.core.Tracer) and not isinstance(hi, jax.core.Tracer):
+        if check and concrete(lo, hi):
             bad = ~(lo <= hi)
             if bool(jnp.any(bad)):
                 idx = tuple(int(i) for i in jnp.argwhere(bad)[0])

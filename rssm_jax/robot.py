@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
+from rssm_jax._util import static as _static
 from rssm_jax.interval import Interval
 
 __all__ = [
@@ -42,10 +43,6 @@ __all__ = [
     "pi_to_inertial",
     "is_physically_consistent",
 ]
-
-
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
 
 
 @jax.tree_util.register_dataclass

@@ -60,6 +60,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rssm_jax._util import concrete
+from rssm_jax._util import static as _static
 from rssm_jax.geometry import (
     Capsule,
     kinematic_points,
@@ -97,14 +99,10 @@ _POINT = re.compile(r"^(base|flange|tool|link([1-9][0-9]*))$")
 _TOUCH = 1e-9
 
 
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
-
-
 def _concrete(x):
     """x as a float when it is a concrete number or 0-d array, else None (a tracer, or a
     placeholder jax passes when it rebuilds the config)."""
-    if isinstance(x, jax.core.Tracer) or isinstance(x, bool):
+    if not concrete(x) or isinstance(x, bool):
         return None
     if isinstance(x, int | float | np.number):
         return float(x)

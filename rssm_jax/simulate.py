@@ -36,6 +36,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from rssm_jax import plant as plant_mod
 from rssm_jax import safety, supervisor
+from rssm_jax._util import select
 from rssm_jax.human import HumanConfig, human_capsules, speed_bound
 from rssm_jax.robot import RobotModel, Uncertainty, panda, param_box, sample_params
 from rssm_jax.stoptime import StopTimeConfig
@@ -199,7 +200,7 @@ def _period(data, acc, sup, k, inputs: RunInputs, fields, nominal: RobotModel, p
         )
         # A run's metrics end with its task, so that they do not depend on how long
         # the other runs of its batch take.
-        acc = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, acc)
+        acc = select(live, new, acc)
         q0, qd0 = data.qpos, data.qvel
         data = plant_mod.step(pl, fields, inputs.true, pcfg, data, tau)
         # The executed state of this step and the acceleration MJX integrated it with,

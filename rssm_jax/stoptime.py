@@ -76,6 +76,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
+from rssm_jax._util import concrete, select
+from rssm_jax._util import static as _static
 from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, rnea
 from rssm_jax.interval import Interval
 from rssm_jax.robot import ParamBox, RobotModel, inertial_pi, pi_to_inertial
@@ -106,10 +108,6 @@ __all__ = [
 ]
 
 MODES = ("samples", "continuous")
-
-
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
 
 
 @jax.tree_util.register_dataclass
@@ -252,10 +250,6 @@ def restart_transition(gamma0, t_n, t_ramp_min, cfg: StopTimeConfig) -> Transiti
 # --------------------------------------------------------------------------------------
 
 
-def _concrete(*xs) -> bool:
-    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
-
-
 def valid_inputs(path: Path, state: TimingState, T=None, ts_prev=None, cfg=None) -> jax.Array:
     """() bool: the path is finite, 0 <= γ* <= 1, γ̇* >= 0, all finite, T > 0 (if given),
     T_prev finite in [t_min, t_wc] (if given). jit-compatible."""
@@ -273,7 +267,7 @@ def valid_inputs(path: Path, state: TimingState, T=None, ts_prev=None, cfg=None)
 
 def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
     """Eager checks with messages; a no-op on tracers (see the module docstring)."""
-    if not _concrete(path, state, T, ts_prev):
+    if not concrete(path, state, T, ts_prev):
         return
     w = np.asarray(path.waypoints)
     if w.ndim != 2:
@@ -342,12 +336,7 @@ def _sanitise(path: Path, state: TimingState, ok):
         jnp.isfinite(path.segment_time) & (path.segment_time > 0), path.segment_time, 1.0
     )
     z = jnp.zeros_like(state.gamma)
-    state = TimingState(
-        jnp.where(ok, state.gamma, z),
-        jnp.where(ok, state.gamma_dot, z),
-        jnp.where(ok, state.gamma_ddot, z),
-    )
-    return Path(w, st), state
+    return Path(w, st), select(ok, state, TimingState(z, z, z))
 
 
 # --------------------------------------------------------------------------------------
@@ -405,7 +394,7 @@ def _law_timing(tr: Transition, T, s):
     """The timing s T (s) into the transition of duration T."""
     stop = stop_timing(tr.state, T, s * T)
     ramp = restart_timing(tr.state.gamma, s * T, tr.t_n, T)
-    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+    return select(tr.restart, ramp, stop)
 
 
 def _law_enclosure(tr: Transition, T, s_lo, s_hi, s_k):
@@ -413,7 +402,7 @@ def _law_enclosure(tr: Transition, T, s_lo, s_hi, s_k):
     point timing at s_k T as a degenerate interval (see the module docstring)."""
     stop = stop_timing_enclosure(tr.state, T, s_lo, s_hi)
     ramp = jax.tree.map(iv.as_interval, _law_timing(tr, T, s_k))
-    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+    return select(tr.restart, ramp, stop)
 
 
 def _ratio_at(cfg: StopTimeConfig, model, path: Path, tr: Transition, T, k):
@@ -648,7 +637,7 @@ def _newton_step(cfg, b: _Newton, m, dm) -> _Newton:
         feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
     )
     new = _Newton(t_inf, t_fea, m_fea, t_next, conv, b.n + 1)
-    return jax.tree.map(lambda old, nw: jnp.where(b.done, old, nw), b, new)
+    return select(b.done, b, new)
 
 
 def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
@@ -840,8 +829,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
         a = jnp.maximum(c.j - 1, 0)
         start = _newton_start(cfg, Tg[a], Tg[c.j], c.m_a, c.m_j)
         c = dataclasses.replace(
-            c, newton=jax.tree.map(lambda s, n: jnp.where(c.phase < _NEWTON, s, n), start,
-                                   c.newton)
+            c, newton=select(c.phase < _NEWTON, start, c.newton)
         )
         todo = needs(c, open_) & (jnp.arange(_SEARCH, _DONE + 1) > after)
         return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
@@ -886,10 +874,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
             m_last=jnp.where(tested, m, c.m_last),
             m_a=jnp.where(ph == _NEIGHBOUR, m, c.m_a),
             m_prev=jnp.where(ph == _PREV, m, c.m_prev),
-            newton=jax.tree.map(
-                lambda a, b: jnp.where(ph == _NEWTON, a, b),
-                _newton_step(cfg, c.newton, m, dm), c.newton,
-            ),
+            newton=select(ph == _NEWTON, _newton_step(cfg, c.newton, m, dm), c.newton),
         )
         # The search's last tested point is g_(j-1) (or t_wc) when it was open.
         done_search = (ph == _SEARCH) & (c.found | (c.i >= G))
@@ -900,7 +885,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
             False,
         )
         moved = advance(c, open_, ph)
-        return jax.tree.map(lambda a, b: jnp.where(stay, a, b), c, moved)
+        return select(stay, c, moved)
 
     z = jnp.zeros((), jnp.int32)
     f = jnp.zeros((), bool)
@@ -969,7 +954,7 @@ def restart_time(
     _check_model(model)
     tr = restart_transition(gamma0, t_n, t_ramp_min, cfg)
     _raise_if_invalid("restart_time", path, tr.state)
-    if _concrete(t_n, t_ramp_min):
+    if concrete(t_n, t_ramp_min):
         for name, v in (("t_n", t_n), ("t_ramp_min", t_ramp_min)):
             if not (np.isfinite(float(v)) and float(v) > 0):
                 raise ValueError(f"restart_time: {name} = {float(v)!r} s; need a finite value > 0")

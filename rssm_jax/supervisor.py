@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from rssm_jax import safety, stoptime
+from rssm_jax._util import select
 from rssm_jax.geometry import Capsule
 from rssm_jax.trajectory import Path, TimingState, restart_timing, stop_timing
 
@@ -112,10 +113,6 @@ class SupervisorState:
     t_done: jax.Array
 
 
-def _select(c, a, b):
-    return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
-
-
 def init_state(n_zones: int, t_wc: float, dtype=jnp.float64) -> SupervisorState:
     z = jnp.zeros((), dtype)
     # At rest at γ = 0: a stop law from rest holds the start pose until the first clear check.
@@ -149,8 +146,8 @@ def law_timing(law: Law, t, cfg: SupervisorConfig) -> TimingState:
     restart = restart_timing(g0, dt, cfg.t_n, T)
     stop = stop_timing(law.state0, T, dt)
     stop = TimingState(jnp.minimum(stop.gamma, 1.0), stop.gamma_dot, stop.gamma_ddot)
-    out = _select(law.kind == RESTART_LAW, restart, nominal)
-    return _select(law.kind == STOP_LAW, stop, out)
+    out = select(law.kind == RESTART_LAW, restart, nominal)
+    return select(law.kind == STOP_LAW, stop, out)
 
 
 # Times come from integer step counts; a switch at t* = t0 + t_r must not slip a step
@@ -160,7 +157,7 @@ _T_EPS = 1e-9
 
 def reference_timing(state: SupervisorState, t, cfg: SupervisorConfig) -> TimingState:
     """The timing the reference follows at t: next_law from switch_t on."""
-    return law_timing(_select(t >= state.switch_t - _T_EPS, state.next_law, state.law), t, cfg)
+    return law_timing(select(t >= state.switch_t - _T_EPS, state.next_law, state.law), t, cfg)
 
 
 def _rest_stop_time(ts_prev, cfg: stoptime.StopTimeConfig):
@@ -191,7 +188,7 @@ def check(
     """
     # The law in force now; a switch still pending (t_r longer than a check) stays pending.
     switched = t >= state.switch_t - _T_EPS
-    law = _select(switched, state.next_law, state.law)
+    law = select(switched, state.next_law, state.law)
     state = dataclasses.replace(state, law=law)
     mode = state.mode
     moving = (mode == MOVING) | (mode == RESTARTING)
@@ -204,7 +201,7 @@ def check(
     # stopped (other modes use neither).
     stop_tr = stoptime.stop_transition(s_star)
     ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
-    tr = _select(waiting, ramp_tr, stop_tr)
+    tr = select(waiting, ramp_tr, stop_tr)
     ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
     # STOPPING and DONE runs use no solve: they keep no batched search looping.
     res = stoptime.transition_time(model, path, tr, ts_prev, stcfg, active=moving | waiting)
@@ -226,7 +223,7 @@ def check(
         sum_radii=state.sum_radii + jnp.where(moving, radii, 0.0),
         n_stops=state.n_stops + stop_now.astype(jnp.int32),
         n_infeasible=state.n_infeasible + (moving & ~res.feasible).astype(jnp.int32),
-        next_law=_select(stop_now, stop_law, _select(pending, state.next_law, law)),
+        next_law=select(stop_now, stop_law, select(pending, state.next_law, law)),
         switch_t=jnp.where(stop_now, t_star, jnp.where(pending, state.switch_t, t)),
     )
     g_now = here.gamma
@@ -244,14 +241,14 @@ def check(
     restart = waiting & clear & res.feasible
     at_start = here.gamma <= 0.0
     tt = jnp.asarray(t, t.dtype)
-    restart_law = _select(
+    restart_law = select(
         at_start,
         Law(jnp.int32(NOMINAL_LAW), tt, here, jnp.zeros_like(tt)),
         Law(jnp.int32(RESTART_LAW), tt, here, res.ts),
     )
     new = dataclasses.replace(
         new,
-        next_law=_select(restart, restart_law, new.next_law),
+        next_law=select(restart, restart_law, new.next_law),
         switch_t=jnp.where(restart, t, new.switch_t),
     )
     mode_new = jnp.where(restart, jnp.where(at_start, MOVING, RESTARTING), mode_new)

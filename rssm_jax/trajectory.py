@@ -30,6 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
+from rssm_jax._util import concrete
+from rssm_jax._util import static as _static
 from rssm_jax.interval import Interval
 
 __all__ = [
@@ -57,15 +59,6 @@ PANDA_READY = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
 # Absolute slack (on values of magnitude <= ~10) added to the polynomial enclosures below:
 # a few dozen flops on arguments in [0, 1] with coefficient sums <= 60 err by < 1e-13.
 _POLY_SLACK = 1e-12
-
-
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
-
-
-def _is_concrete(*xs) -> bool:
-    leaves = jax.tree_util.tree_leaves(xs)
-    return not any(isinstance(x, jax.core.Tracer) for x in leaves)
 
 
 # --------------------------------------------------------------------------------------
@@ -111,7 +104,7 @@ def make_path(waypoints, segment_time=2.0) -> Path:
         raise ValueError(f"make_path: waypoints must be (W + 1, n) with W >= 1, got {w.shape}")
     if st.shape != ():
         raise ValueError(f"make_path: segment_time must be a scalar, got shape {st.shape}")
-    if _is_concrete(w, st):
+    if concrete(w, st):
         if not bool(jnp.all(jnp.isfinite(w))):
             raise ValueError("make_path: waypoints must be finite")
         if not (bool(jnp.isfinite(st)) and float(st) > 0):
@@ -500,8 +493,8 @@ def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Pa
     check is possible: use :func:`sample_task` and its ``valid`` flag there.
     """
     cfg = TaskConfig() if cfg is None else cfg
-    concrete = _is_concrete(key, robot, box)
-    if concrete:
+    eager = concrete(key, robot, box)
+    if eager:
         ready = np.asarray(_ready_pose(robot, cfg))
         lo = np.asarray(robot.q_lo) + cfg.limit_margin
         hi = np.asarray(robot.q_hi) - cfg.limit_margin
@@ -517,7 +510,7 @@ def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Pa
                 f"{np.nonzero(bad)[0].tolist()}"
             )
     draw = _sample_task_jit(key, robot, box, cfg)
-    if concrete and not bool(draw.valid):
+    if eager and not bool(draw.valid):
         raise ValueError(
             f"random_task: none of {cfg.candidates} candidates (torque-tested: "
             f"{cfg.torque_candidates}) met the velocity and torque limits; raise "
