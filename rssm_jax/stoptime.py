@@ -735,22 +735,61 @@ def _screen_samples(cfg: StopTimeConfig, tr: Transition) -> jax.Array:
     return jnp.clip(peak + offsets, 0, K - 1)
 
 
-# The phases of the screened search's loop (:func:`_solve_screened`).
+# The phases of the screened search's loop (:func:`_solve_screened`), in their order.
 _SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON, _DONE = range(6)
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What the screened search of one lane holds fixed: grid (G,) its stop times (s, in
+    the solver's units); xs, ks (S, K) the screen's (T, sample) pairs of each of its S
+    passes; ts_prev () T_prev; tr, the lane's transition."""
+
+    grid: jax.Array
+    xs: jax.Array
+    ks: jax.Array
+    ts_prev: jax.Array
+    tr: Transition
+
+    @staticmethod
+    def create(cfg: StopTimeConfig, tr: Transition, ts_prev) -> _Plan:
+        """The screen's pairs: cfg.screen samples at every grid point below t_wc (and, in
+        ``samples`` mode, sample 0 once: the law's start, the same for every T), padded
+        to whole passes of K."""
+        G, P, K = cfg.grid, cfg.screen, cfg.samples
+        Tg = cfg.grid_points(ts_prev.dtype)
+        # t_wc is not screened: the search reaches it only when no lower point is
+        # feasible, and then its full margin is the one reported anyway.
+        xs, ks = jnp.repeat(Tg[:-1], P), jnp.tile(_screen_samples(cfg, tr), G - 1)
+        if cfg.mode == "samples":
+            xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
+        S = -(-xs.shape[0] // K)
+        xs = jnp.pad(xs, (0, S * K - xs.shape[0]), constant_values=Tg[0]).reshape(S, K)
+        ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
+        return _Plan(Tg, xs, ks, ts_prev, tr)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
 class _Search:
-    """The screened search of one lane: phase and it (iterations so far); r, the screen's
-    ratios; i, the grid point under test; found, j, m_j (the first feasible grid point
-    and its margin); m_last, the margin of the last infeasible point tested; m_a, the
-    bracket's infeasible end (or t_wc when none is feasible); m_prev, T_prev's margin
-    (+inf when not needed); newton, the bracket's refinement."""
+    """The screened search of one lane.
+
+    phase: () int, the phase of the next pass; it: () int, passes so far.
+    r: (S, K) the screen's torque ratios; open: (G,) bool, the grid points the screen
+      has not proved infeasible.
+    i: () int, the grid point the search tests next (G when none is left).
+    found, j, m_j: whether a grid point is feasible, the first one and its margin.
+    m_last: () the margin of the last infeasible point the search tested.
+    m_a: () the margin of the bracket's infeasible end g_(j-1) (of t_wc when none is
+      feasible). m_prev: () T_prev's margin (+inf when not needed).
+    newton: the refinement of the bracket (g_(j-1), g_j].
+    """
 
     phase: jax.Array
     it: jax.Array
     r: jax.Array
+    open: jax.Array
     i: jax.Array
     found: jax.Array
     j: jax.Array
@@ -759,6 +798,137 @@ class _Search:
     m_a: jax.Array
     m_prev: jax.Array
     newton: _Newton
+
+    @staticmethod
+    def create(cfg: StopTimeConfig, plan: _Plan, ok) -> _Search:
+        """The search before its first pass: screening where ``ok``, else done."""
+        G = cfg.grid
+        Tg = plan.grid
+        inf = jnp.asarray(jnp.inf, Tg.dtype)
+        z = jnp.zeros((), jnp.int32)
+        return _Search(
+            phase=jnp.where(ok, _SCREEN, _DONE).astype(jnp.int32),
+            it=z,
+            r=jnp.zeros(plan.xs.shape, Tg.dtype),
+            open=jnp.ones(G, bool),
+            i=jnp.asarray(G, jnp.int32),
+            found=jnp.zeros((), bool),
+            j=jnp.asarray(G - 1, jnp.int32),
+            m_j=inf,
+            m_last=inf,
+            m_a=inf,
+            m_prev=inf,
+            newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
+        )
+
+
+def _open_points(cfg: StopTimeConfig, plan: _Plan, r) -> jax.Array:
+    """(G,) bool: the grid points whose lower bound on the margin, from the screen's
+    ratios r (S, K) and the reversal condition, is <= 0."""
+    G, P = cfg.grid, cfg.screen
+    n = (G - 1) * P
+    lb = jnp.max(r.reshape(-1)[:n].reshape(G - 1, P), axis=1) - 1.0
+    lb = jnp.maximum(jnp.append(lb, -1.0), _reversal(plan.tr, plan.grid * plan.tr.scale))
+    if cfg.mode == "samples":
+        lb = jnp.maximum(lb, r.reshape(-1)[n] - 1.0)
+    return lb <= 0.0
+
+
+def _next_open(open_, i) -> jax.Array:
+    """() the first open grid point at or above i (G when none is)."""
+    idx = jnp.arange(open_.shape[0], dtype=jnp.int32)
+    return jnp.min(jnp.where(open_ & (idx >= i), idx, open_.shape[0]))
+
+
+def _needs(cfg: StopTimeConfig, plan: _Plan, c: _Search) -> jax.Array:
+    """(5,) bool: whether each phase after the screen still has work."""
+    G = cfg.grid
+    a = jnp.maximum(c.j - 1, 0)
+    neighbour = jnp.where(c.found, (c.j > 0) & ~c.open[a], ~c.open[G - 1])
+    prev = ~c.found | (plan.ts_prev < plan.grid[c.j])
+    newton = c.found & (c.j > 0) & ~c.newton.done & (cfg.newton_iters > 0)
+    return jnp.stack([c.i < G, neighbour, prev, newton, True])
+
+
+def _advance(cfg: StopTimeConfig, plan: _Plan, c: _Search, after: int) -> _Search:
+    """c moved to the first phase after ``after`` that has work; leaving a phase before
+    Newton (re)starts it from the chord through the bracket's ends, which are final by
+    the time Newton runs."""
+    if after < _NEWTON:
+        a = jnp.maximum(c.j - 1, 0)
+        start = _newton_start(cfg, plan.grid[a], plan.grid[c.j], c.m_a, c.m_j)
+        c = dataclasses.replace(c, newton=start)
+    todo = _needs(cfg, plan, c) & (jnp.arange(_SEARCH, _DONE + 1) > after)
+    return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
+
+
+def _screen(cfg: StopTimeConfig, plan: _Plan, c: _Search, r) -> _Search:
+    """One screen pass, r (K,) the ratios of its (T, sample) pairs; after the last pass
+    the search starts at the lowest open grid point."""
+    S = plan.xs.shape[0]
+    rs = c.r.at[jnp.minimum(c.it, S - 1)].set(r)
+    open_ = _open_points(cfg, plan, rs)
+    c = dataclasses.replace(c, it=c.it + 1, r=rs, open=open_, i=_next_open(open_, 0))
+    return select(c.it < S, c, _advance(cfg, plan, c, _SCREEN))
+
+
+def _search(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """Grid point c.i tested, m its margin: the first feasible one ends the search, an
+    infeasible one moves it to the next open point."""
+    feas = m <= 0.0
+    c = dataclasses.replace(
+        c,
+        it=c.it + 1,
+        i=jnp.where(feas, c.i, _next_open(c.open, c.i + 1)),
+        found=c.found | feas,
+        j=jnp.where(feas, c.i, c.j),
+        m_j=jnp.where(feas, m, c.m_j),
+        m_last=jnp.where(feas, c.m_last, m),
+    )
+    done = c.found | (c.i >= cfg.grid)
+    # The search's last tested point is g_(j-1) (or t_wc) when it was open.
+    c = dataclasses.replace(c, m_a=jnp.where(done, c.m_last, c.m_a))
+    return select(done, _advance(cfg, plan, c, _SEARCH), c)
+
+
+def _neighbour(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """m the margin of g_(j-1) (of t_wc when no grid point is feasible)."""
+    c = dataclasses.replace(c, it=c.it + 1, m_a=m)
+    return _advance(cfg, plan, c, _NEIGHBOUR)
+
+
+def _prev(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """m the margin of T_prev."""
+    c = dataclasses.replace(c, it=c.it + 1, m_prev=m)
+    return _advance(cfg, plan, c, _PREV)
+
+
+def _newton(cfg: StopTimeConfig, plan: _Plan, c: _Search, m, dm) -> _Search:
+    """One Newton step (:func:`_newton_step`), m and dm the margin and slope at c.newton.t;
+    done once converged or out of evaluations."""
+    c = dataclasses.replace(c, it=c.it + 1, newton=_newton_step(cfg, c.newton, m, dm))
+    stay = ~c.newton.done & (c.newton.n < cfg.newton_iters)
+    return select(stay, c, _advance(cfg, plan, c, _NEWTON))
+
+
+def _point(cfg: StopTimeConfig, plan: _Plan, c: _Search):
+    """What the next pass evaluates: (xb, kb) (K,) its (T, sample) pairs and x () the T
+    whose reversal condition and slope it takes (the screen's pairs, else K samples
+    at the phase's point)."""
+    G, K = cfg.grid, cfg.samples
+    Tg = plan.grid
+    a = jnp.maximum(c.j - 1, 0)
+    x = jnp.select(
+        [c.phase == _SEARCH, c.phase == _NEIGHBOUR, c.phase == _PREV, c.phase == _NEWTON],
+        [Tg[jnp.minimum(c.i, G - 1)], jnp.where(c.found, Tg[a], Tg[-1]), plan.ts_prev,
+         c.newton.t],
+        Tg[-1],
+    )
+    screening = c.phase == _SCREEN
+    s = jnp.minimum(c.it, plan.xs.shape[0] - 1)
+    xb = jnp.where(screening, plan.xs[s], x)
+    kb = jnp.where(screening, plan.ks[s], jnp.arange(K))
+    return xb, kb, x
 
 
 def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, ok):
@@ -776,126 +946,44 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     batch runs as many passes as its busiest lane needs (not the sum of each stage's
     slowest). Its phases, in order, each skipped where not needed:
 
-    * screen: cfg.screen samples at every grid point below t_wc (and, in ``samples``
-      mode, sample 0 once: the law's start, the same for every T), K pairs per pass
-      (2 passes with the defaults); with the reversal condition, a lower bound on every
-      grid point's margin: a positive one proves the point infeasible;
-    * search: the unscreened points in full, in increasing T, until the first feasible;
-    * neighbour: g_(j-1) in full, unless the search tested it (or t_wc when none is
-      feasible, the margin then reported);
-    * T_prev in full (when needed, above);
-    * Newton on (g_(j-1), g_j], as :func:`_refine`.
+    * :func:`_screen`: the screen's pairs (:meth:`_Plan.create`), K per pass (2 passes
+      with the defaults); with the reversal condition, a lower bound on every grid
+      point's margin: a positive one proves the point infeasible;
+    * :func:`_search`: the unscreened points in full, in increasing T, until the first
+      feasible;
+    * :func:`_neighbour`: g_(j-1) in full, unless the search tested it (or t_wc when none
+      is feasible, the margin then reported);
+    * :func:`_prev`: T_prev in full (when needed, above);
+    * :func:`_newton`: Newton on (g_(j-1), g_j], as :func:`_refine`.
 
     The result (ts, margin, feasible) is the reference path's; ``iters`` counts only the
     bracket refined here.
     """
-    G, P, K = cfg.grid, cfg.screen, cfg.samples
-    Tg = cfg.grid_points(ts_prev.dtype)
-    dtype = Tg.dtype
-    idx = jnp.arange(G, dtype=jnp.int32)
-    inf = jnp.asarray(jnp.inf, dtype)
+    plan = _Plan.create(cfg, tr, ts_prev)
+    Tg = plan.grid
 
-    # t_wc is not screened: the search reaches it only when no lower point is feasible,
-    # and then its full margin is the one reported anyway.
-    xs, ks = jnp.repeat(Tg[:-1], P), jnp.tile(_screen_samples(cfg, tr), G - 1)
-    if cfg.mode == "samples":
-        xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
-    S = -(-xs.shape[0] // K)  # screen passes
-    xs = jnp.pad(xs, (0, S * K - xs.shape[0]), constant_values=Tg[0]).reshape(S, K)
-    ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
-
-    def open_points(r):
-        n = (G - 1) * P
-        lb = jnp.max(r.reshape(-1)[:n].reshape(G - 1, P), axis=1) - 1.0
-        lb = jnp.maximum(jnp.append(lb, -1.0), _reversal(tr, Tg * tr.scale))
-        if cfg.mode == "samples":
-            lb = jnp.maximum(lb, r.reshape(-1)[n] - 1.0)
-        return lb <= 0.0
-
-    def next_open(open_, i):
-        return jnp.min(jnp.where(open_ & (idx >= i), idx, G))
-
-    def needs(c: _Search, open_):
-        """(5,) whether each phase after the screen still has work."""
-        a = jnp.maximum(c.j - 1, 0)
-        neighbour = jnp.where(c.found, (c.j > 0) & ~open_[a], ~open_[G - 1])
-        prev = ~c.found | (ts_prev < Tg[c.j])
-        newton = c.found & (c.j > 0) & ~c.newton.done & (cfg.newton_iters > 0)
-        return jnp.stack([c.i < G, neighbour, prev, newton, True])
-
-    def advance(c: _Search, open_, after):
-        """c moved to the first phase after ``after`` that has work; Newton is started
-        (from the chord through the bracket's ends) on the way."""
-        a = jnp.maximum(c.j - 1, 0)
-        start = _newton_start(cfg, Tg[a], Tg[c.j], c.m_a, c.m_j)
-        c = dataclasses.replace(
-            c, newton=select(c.phase < _NEWTON, start, c.newton)
-        )
-        todo = needs(c, open_) & (jnp.arange(_SEARCH, _DONE + 1) > after)
-        return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
-
-    def point(c: _Search):
-        a = jnp.maximum(c.j - 1, 0)
-        x = jnp.select(
-            [c.phase == _SEARCH, c.phase == _NEIGHBOUR, c.phase == _PREV, c.phase == _NEWTON],
-            [Tg[jnp.minimum(c.i, G - 1)], jnp.where(c.found, Tg[a], Tg[-1]), ts_prev,
-             c.newton.t],
-            Tg[-1],
-        )
-        screening = c.phase == _SCREEN
-        s = jnp.minimum(c.it, S - 1)
-        return (jnp.where(screening, xs[s], x), jnp.where(screening, ks[s], jnp.arange(K)), x)
-
-    def body(c: _Search):
-        xb, kb, x = point(c)
+    def body(c: _Search) -> _Search:
+        xb, kb, x = _point(cfg, plan, c)
         r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]),
                  (xb, kb))
         pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
         m = jnp.max(pieces)
         dm = _slope(cfg, model, path, tr, x, jnp.argmax(pieces))
-        ph = c.phase
-
-        # screen
-        rs = jnp.where(ph == _SCREEN, c.r.at[jnp.minimum(c.it, S - 1)].set(r), c.r)
-        open_ = open_points(rs)
-        # search
-        feas = (ph == _SEARCH) & (m <= 0.0)
-        tested = (ph == _SEARCH) & ~feas
-        i = jnp.where(ph == _SCREEN, next_open(open_, 0),
-                      jnp.where(tested, next_open(open_, c.i + 1), c.i))
-        c = dataclasses.replace(
-            c,
-            it=c.it + 1,
-            r=rs,
-            i=i,
-            found=c.found | feas,
-            j=jnp.where(feas, c.i, c.j),
-            m_j=jnp.where(feas, m, c.m_j),
-            m_last=jnp.where(tested, m, c.m_last),
-            m_a=jnp.where(ph == _NEIGHBOUR, m, c.m_a),
-            m_prev=jnp.where(ph == _PREV, m, c.m_prev),
-            newton=select(ph == _NEWTON, _newton_step(cfg, c.newton, m, dm), c.newton),
+        # Every phase's update is cheap next to the pass's torques, which all share; a
+        # vmapped batch would compute every branch of a switch anyway.
+        updates = (
+            _screen(cfg, plan, c, r),
+            _search(cfg, plan, c, m),
+            _neighbour(cfg, plan, c, m),
+            _prev(cfg, plan, c, m),
+            _newton(cfg, plan, c, m, dm),
         )
-        # The search's last tested point is g_(j-1) (or t_wc) when it was open.
-        done_search = (ph == _SEARCH) & (c.found | (c.i >= G))
-        c = dataclasses.replace(c, m_a=jnp.where(done_search, c.m_last, c.m_a))
-        stay = jnp.select(
-            [ph == _SCREEN, ph == _SEARCH, ph == _NEWTON, ph == _DONE],
-            [c.it < S, ~done_search, ~c.newton.done & (c.newton.n < cfg.newton_iters), True],
-            False,
-        )
-        moved = advance(c, open_, ph)
-        return select(stay, c, moved)
+        out = c  # _DONE
+        for phase, new in zip((_SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON), updates, strict=True):
+            out = select(c.phase == phase, new, out)
+        return out
 
-    z = jnp.zeros((), jnp.int32)
-    f = jnp.zeros((), bool)
-    init = _Search(
-        phase=jnp.where(ok, _SCREEN, _DONE).astype(jnp.int32), it=z,
-        r=jnp.zeros((S, K), dtype), i=jnp.asarray(G, jnp.int32), found=f,
-        j=jnp.asarray(G - 1, jnp.int32), m_j=inf, m_last=inf, m_a=inf, m_prev=inf,
-        newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
-    )
-    c = jax.lax.while_loop(lambda c: c.phase != _DONE, body, init)
+    c = jax.lax.while_loop(lambda c: c.phase != _DONE, body, _Search.create(cfg, plan, ok))
 
     found = c.found & ok
     j = c.j

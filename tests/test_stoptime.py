@@ -1,6 +1,8 @@
 """The stop-time margin and solver (eq. 9-10): optimality against a dense scan,
 monotonicity in the payload bound, the continuous certificate at 1 kHz, bad input."""
 
+import dataclasses
+
 # isort: off
 import rssm_jax  # noqa: F401  (sets the CPU XLA flag before jax is imported)
 import jax  # noqa: E402
@@ -11,6 +13,7 @@ import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
+from rssm_jax import stoptime as st  # noqa: E402
 from rssm_jax.dynamics import rnea  # noqa: E402
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params  # noqa: E402
 from rssm_jax.stoptime import (  # noqa: E402
@@ -288,3 +291,130 @@ def test_bad_input_under_jit_is_nan_free_infeasible(box, tasks):
     m = jax.jit(lambda T: stop_margin(box, jax.tree_util.tree_map(lambda x: x[5], paths),
                                       jax.tree_util.tree_map(lambda x: x[5], states), T, CFG))
     assert np.isinf(float(m(-1.0))) and np.isinf(float(m(jnp.nan)))
+
+
+# -- the screened search's phases, one at a time, on a hand-built lane ------------------
+# A 4-point grid with 3 samples and one screen sample per point: the screen's pairs are
+# g0, g1, g2 at sample 1 and g0 at sample 0, two passes of K = 3. The lane stops from
+# constant speed, so the reversal condition (−1) never binds.
+PH = StopTimeConfig(grid=4, samples=3, screen=1, newton_iters=2)
+PH_TR = st.stop_transition(TimingState(jnp.asarray(0.5), jnp.asarray(1.0), jnp.asarray(0.0)))
+
+
+def _plan(ts_prev=PH.t_wc):
+    return st._Plan.create(PH, PH_TR, jnp.asarray(ts_prev))
+
+
+def _searching(plan, open_):
+    """A lane whose screen left ``open_`` open, about to test its lowest open point."""
+    c = st._Search.create(PH, plan, True)
+    open_ = jnp.asarray(open_)
+    return dataclasses.replace(c, phase=jnp.asarray(st._SEARCH, jnp.int32), it=jnp.asarray(2),
+                               open=open_, i=st._next_open(open_, 0))
+
+
+def test_screen_pairs_and_passes():
+    plan = _plan()
+    Tg = np.asarray(PH.grid_points())
+    np.testing.assert_array_equal(plan.xs, [[Tg[0], Tg[1], Tg[2]], [Tg[0], Tg[0], Tg[0]]])
+    np.testing.assert_array_equal(plan.ks, [[1, 1, 1], [0, 0, 0]])
+    c = st._Search.create(PH, plan, True)
+    assert int(c.phase) == st._SCREEN
+    assert int(st._Search.create(PH, plan, False).phase) == st._DONE
+    # Pass 1 screens g0 out (ratio 1.5 > 1); the screen goes on to its second pass.
+    c = st._screen(PH, plan, c, jnp.array([1.5, 0.9, 1.0]))
+    assert int(c.phase) == st._SCREEN and int(c.it) == 1
+    # Pass 2 (the law's start, ratio 0.2) proves nothing more: the search starts at g1.
+    c = st._screen(PH, plan, c, jnp.array([0.2, 0.2, 0.2]))
+    assert int(c.phase) == st._SEARCH
+    np.testing.assert_array_equal(c.open, [False, True, True, True])
+    assert int(c.i) == 1
+
+
+def test_screen_proving_every_point_infeasible_goes_to_t_wc():
+    plan = _plan()
+    c = st._screen(PH, plan, st._Search.create(PH, plan, True), jnp.array([2.0, 2.0, 2.0]))
+    # The law's start exceeds the limits: no stop of any T is feasible, t_wc included.
+    c = st._screen(PH, plan, c, jnp.array([1.1, 1.1, 1.1]))
+    np.testing.assert_array_equal(c.open, [False] * 4)
+    assert int(c.i) == PH.grid
+    assert int(c.phase) == st._NEIGHBOUR  # t_wc's full margin is the one reported
+    x, _, _ = st._point(PH, plan, c)
+    np.testing.assert_array_equal(x, jnp.full(3, PH.t_wc))
+
+
+def test_search_stops_at_first_feasible_point():
+    plan = _plan()
+    Tg = plan.grid
+    c = _searching(plan, [True, False, True, True])
+    np.testing.assert_array_equal(st._point(PH, plan, c)[2], Tg[0])
+    c = st._search(PH, plan, c, jnp.asarray(0.3))  # g0 infeasible: skip the closed g1
+    assert int(c.phase) == st._SEARCH and int(c.i) == 2 and not bool(c.found)
+    np.testing.assert_array_equal(st._point(PH, plan, c)[2], Tg[2])
+    c = st._search(PH, plan, c, jnp.asarray(-0.1))
+    assert bool(c.found) and int(c.j) == 2 and float(c.m_j) == -0.1
+    # g1 was screened out, so the bracket's lower end is evaluated next.
+    assert int(c.phase) == st._NEIGHBOUR
+    np.testing.assert_array_equal(st._point(PH, plan, c)[2], Tg[1])
+
+
+def test_search_with_tested_neighbour_goes_to_newton():
+    plan = _plan()
+    c = _searching(plan, [True, True, True, True])
+    c = st._search(PH, plan, c, jnp.asarray(0.4))
+    c = st._search(PH, plan, c, jnp.asarray(-0.2))
+    # g0's margin is known from the search; T_prev = t_wc cannot win: straight to Newton.
+    assert int(c.phase) == st._NEWTON
+    assert float(c.m_a) == 0.4 and float(c.m_j) == -0.2
+    np.testing.assert_array_equal([c.newton.t_inf, c.newton.t_fea], plan.grid[:2])
+    assert plan.grid[0] < float(c.newton.t) < plan.grid[1]
+
+
+def test_neighbour_then_prev_then_newton():
+    plan = _plan(ts_prev=PH.t_min)  # T_prev below g1: its margin is needed
+    c = _searching(plan, [False, True, True, True])
+    c = st._search(PH, plan, c, jnp.asarray(-0.2))
+    assert int(c.phase) == st._NEIGHBOUR
+    c = st._neighbour(PH, plan, c, jnp.asarray(0.4))
+    assert float(c.m_a) == 0.4 and int(c.phase) == st._PREV
+    np.testing.assert_array_equal(st._point(PH, plan, c)[2], PH.t_min)
+    c = st._prev(PH, plan, c, jnp.asarray(0.05))
+    assert float(c.m_prev) == 0.05 and int(c.phase) == st._NEWTON
+    # Newton starts from the chord through (g0, 0.4) and (g1, −0.2).
+    start = st._newton_start(PH, plan.grid[0], plan.grid[1], 0.4, -0.2)
+    np.testing.assert_array_equal(c.newton.t, start.t)
+
+
+def test_newton_phase_converges_on_a_margin_linear_in_inverse_time():
+    plan = _plan()
+    Tg = plan.grid
+    t_star = float(0.4 * Tg[1] + 0.6 * Tg[2])
+    k = 0.01  # m(T) = k (1/T − 1/T*): the chord in 1/T lands on the root exactly
+
+    def margin(t):
+        return k * (1.0 / t - 1.0 / t_star), -k / (t * t)
+
+    c = _searching(plan, [True, True, True, True])
+    c = dataclasses.replace(c, i=jnp.asarray(1))
+    c = st._search(PH, plan, c, margin(Tg[1])[0])
+    c = st._search(PH, plan, c, margin(Tg[2])[0])
+    assert int(c.phase) == st._NEWTON
+    c = st._newton(PH, plan, c, *margin(c.newton.t))
+    assert int(c.phase) == st._DONE and bool(c.newton.done) and int(c.newton.n) == 1
+    assert t_star < float(c.newton.t_fea) <= t_star + PH.tol
+    assert float(c.newton.m_fea) <= 0.0
+
+
+def test_newton_phase_stops_after_its_evaluations():
+    plan = _plan()
+    c = _searching(plan, [True, True, True, True])
+    c = st._search(PH, plan, c, jnp.asarray(0.5))
+    c = st._search(PH, plan, c, jnp.asarray(-0.5))
+    t0 = c.newton.t
+    # An infeasible point whose Newton step leaves the bracket: it shrinks and bisects.
+    c = st._newton(PH, plan, c, jnp.asarray(0.3), jnp.asarray(-1.0))
+    assert int(c.phase) == st._NEWTON and float(c.newton.t_inf) == float(t0)
+    c = st._newton(PH, plan, c, jnp.asarray(0.3), jnp.asarray(-1.0))
+    assert int(c.newton.n) == PH.newton_iters and int(c.phase) == st._DONE
+    np.testing.assert_array_equal(c.newton.t_fea, plan.grid[1])
+
