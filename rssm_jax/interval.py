@@ -9,8 +9,8 @@ is computed in the working precision and then widened outward by one ulp with
 ``jnp.nextafter`` (IEEE operations are correctly rounded, so one ulp covers them), sums of
 many terms by the a-priori bound ``gamma_n * sum|x_i|`` of Higham (2002, eq. 3.5), and
 ``sin``/``cos`` by a few ulps more than libm's error. :func:`outward_rounding` switches
-the widening off, for speed studies only; it is read when a function is traced, so it
-must be set before ``jax.jit`` compiles.
+the widening off, for speed studies and derivatives only; it is read when a function is
+traced and is part of the jit cache key, so a compiled function always matches it.
 
 Every function here is jit- and vmap-compatible; shapes broadcast as in ``jax.numpy``.
 """
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Iterator
 
 import jax
 import jax.numpy as jnp
@@ -45,22 +44,20 @@ __all__ = [
     "abs_max",
 ]
 
-_ROUNDING = [True]
+# Whether operations widen their results. Its value is part of every jit cache key (a
+# jax user context), so a function traced with rounding off is never reused with it on.
+_ROUNDING = jax.make_user_context(True)
 
 
-@contextlib.contextmanager
-def outward_rounding(enabled: bool) -> Iterator[None]:
-    """Turns outward rounding on or off inside the block (read at trace time)."""
-    old = _ROUNDING[0]
-    _ROUNDING[0] = bool(enabled)
-    try:
-        yield
-    finally:
-        _ROUNDING[0] = old
+def outward_rounding(enabled: bool) -> contextlib.AbstractContextManager:
+    """Turns outward rounding on or off inside the block; jitted functions called in it
+    are traced and compiled for that setting."""
+    return _ROUNDING(bool(enabled))
 
 
 def rounding_enabled() -> bool:
-    return _ROUNDING[0]
+    """Whether outward rounding is on (read where a function is traced)."""
+    return bool(_ROUNDING.value)
 
 
 # XLA's CPU backend flushes subnormal results to zero and reads subnormal operands as zero
@@ -72,11 +69,11 @@ def rounding_enabled() -> bool:
 # (GPU float64) subnormals are exact anyway. The constructors widen subnormal endpoints
 # given by the caller (_flush_out).
 def _down(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, -jnp.inf) - _tiny(x) if _ROUNDING[0] else x
+    return jnp.nextafter(x, -jnp.inf) - _tiny(x) if rounding_enabled() else x
 
 
 def _up(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, jnp.inf) + _tiny(x) if _ROUNDING[0] else x
+    return jnp.nextafter(x, jnp.inf) + _tiny(x) if rounding_enabled() else x
 
 
 def _flush_out(lo: jax.Array, hi: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -228,13 +225,13 @@ class Interval:
                 [self.lo * other.lo, self.lo * other.hi, self.hi * other.lo, self.hi * other.hi]
             )
             lo, hi = jnp.min(p, axis=0), jnp.max(p, axis=0)
-            if _ROUNDING[0]:
+            if rounding_enabled():
                 lo, hi = _no_nan(_down(lo - _tiny(lo)), _up(hi + _tiny(hi)))
             return Interval(lo, hi)
         other = jnp.asarray(other)
         a, b = self.lo * other, self.hi * other
         lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
-        if _ROUNDING[0]:
+        if rounding_enabled():
             # A subnormal ``other`` is read as 0 on CPU, where the product is |x| * tiny:
             # widen by tiny * (1 + |x|) (t * |x| < tiny flushes to 0, but tiny covers it).
             e = _tiny(lo) * (1 + abs_max(self))
@@ -263,7 +260,7 @@ def _div_real(x: Interval, d) -> Interval:
     d = jnp.asarray(d)
     a, b = x.lo / d, x.hi / d
     lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
-    if _ROUNDING[0]:
+    if rounding_enabled():
         lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
         # A zero or subnormal divisor (read as 0 on CPU) gives the whole line, not inf/NaN.
         small = ~(jnp.abs(d) >= _tiny(lo))
@@ -306,7 +303,7 @@ def isum(x, axis=None):
     if not isinstance(x, Interval):
         return jnp.sum(x, axis=axis)
     lo, hi = jnp.sum(x.lo, axis=axis), jnp.sum(x.hi, axis=axis)
-    if _ROUNDING[0]:
+    if rounding_enabled():
         n = x.lo.size if axis is None else _axis_len(x.lo.shape, axis)
         if n > 1:
             u = _eps(lo) / 2
@@ -351,7 +348,7 @@ def matvec(A, x):
         absA = jnp.abs(A)
         c = _rmatvec(A, m)
         rad = _rmatvec(absA, r)
-        if _ROUNDING[0]:
+        if rounding_enabled():
             k = A.shape[-1]
             u = _eps(c) / 2
             gamma = (k + 2) * u / (1 - (k + 2) * u)
@@ -413,7 +410,7 @@ def square(x):
     a, b = x.lo * x.lo, x.hi * x.hi
     hi = jnp.maximum(a, b)
     lo = jnp.where((x.lo <= 0) & (x.hi >= 0), 0.0, jnp.minimum(a, b))
-    if _ROUNDING[0]:
+    if rounding_enabled():
         lo, hi = jnp.maximum(_down(lo - _tiny(lo)), 0.0), _up(hi + _tiny(hi))
     return Interval(lo, hi)
 
@@ -443,7 +440,7 @@ def cos(x):
     full = (x.hi - x.lo) >= two_pi
     hi = jnp.where(has_max | full, 1.0, hi)
     lo = jnp.where(has_min | full, -1.0, lo)
-    if _ROUNDING[0]:
+    if rounding_enabled():
         e = _TRIG_ULPS * _eps(lo)
         lo, hi = jnp.maximum(lo - e, -1.0), jnp.minimum(hi + e, 1.0)
     return Interval(lo, hi)

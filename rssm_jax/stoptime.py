@@ -44,7 +44,8 @@ a vmapped batch runs each as long as its slowest lane):
    T_prev when feasible), the best returned;
 4. nothing feasible: t_wc with ``feasible=False``.
 
-The returned T always has m(T) <= 0 (as computed, outward rounding on) when feasible.
+The returned T always has m(T) <= 0 (as computed, outward rounding on by default) when
+feasible.
 
 Restarts (:func:`restart_time`): the same solver times the restart ramp of
 :func:`~rssm_jax.trajectory.restart_timing` from rest (γ̇ from 0 to 1 / t_n in T): the
@@ -131,6 +132,8 @@ class StopTimeConfig:
     screen: samples per grid point in the screened grid search (solver step 1 in the
       module docstring); 0 evaluates every grid point in full (the reference path).
       Same result either way; the screen applies when n_brackets == 1 and w1 < w0.
+    rounding: the interval torques rounded outward (False drops floating-point error
+      from the certificate, for speed studies only).
     """
 
     grid: int = _static(default=32)
@@ -147,6 +150,7 @@ class StopTimeConfig:
     vectorize: bool | None = _static(default=None)
     corners: bool = _static(default=True)
     screen: int = _static(default=1)
+    rounding: bool = _static(default=True)
 
     def __post_init__(self):
         if self.grid < 2:
@@ -551,7 +555,8 @@ def _transition_margin(model, path, tr: Transition, T, cfg):
     ok = _valid_transition(path, tr) & jnp.isfinite(T) & (T > 0.0)
     path_s, tr_s = _sanitise_transition(path, tr, ok)
     x = jnp.where(ok, T / tr_s.scale, cfg.t_wc)
-    m = _margin(cfg, model, path_s, tr_s, x)
+    with iv.outward_rounding(cfg.rounding):
+        m = _margin(cfg, model, path_s, tr_s, x)
     return jnp.where(ok, m, jnp.inf)
 
 
@@ -664,6 +669,11 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=Tru
     """The solve in the solver's units x ∈ [t_min, t_wc] (duration x · tr.scale); ts_prev
     in those units too. Returns ts in seconds. Lanes with ``active`` False are flagged
     infeasible and skip the searches that loop."""
+    with iv.outward_rounding(cfg.rounding):
+        return _solve_rounded(model, path, tr, ts_prev, cfg, active)
+
+
+def _solve_rounded(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active):
     ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
     dtype = ts_prev.dtype
     ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg) & active

@@ -842,13 +842,25 @@ def test_outward_rounding_switch():
     assert np.all(np.asarray(on["add"].hi) > np.asarray(off["add"].hi))
 
 
-def test_rounding_flag_is_read_at_trace_time():
+def test_rounding_switch_is_part_of_the_jit_cache_key():
     a, b = mk(*_ROUND_A), mk(*_ROUND_B)
+    f = jax.jit(lambda x, y: x + y)
     with iv.outward_rounding(False):
-        f = jax.jit(lambda x, y: x + y)
         plain = f(a, b)
-    np.testing.assert_array_equal(f(a, b).lo, plain.lo)  # cached trace: still plain
+    rounded = f(a, b)  # traced again with rounding on, not the plain trace reused
     np.testing.assert_array_equal(plain.lo, _ROUND_A[0] + _ROUND_B[0])
+    assert np.all(np.asarray(rounded.lo) < np.asarray(plain.lo))
+    with iv.outward_rounding(False):
+        np.testing.assert_array_equal(f(a, b).lo, plain.lo)
+    # Set inside a jitted function, it reaches the jitted functions that one calls.
+    g = jax.jit(lambda x, y: x + y)
+
+    def unrounded(x, y):
+        with iv.outward_rounding(False):
+            return g(x, y)
+
+    np.testing.assert_array_equal(jax.jit(unrounded)(a, b).lo, plain.lo)
+    np.testing.assert_array_equal(g(a, b).lo, rounded.lo)
 
 
 # -- jit and vmap ------------------------------------------------------------------------

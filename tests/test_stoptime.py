@@ -418,3 +418,12 @@ def test_newton_phase_stops_after_its_evaluations():
     assert int(c.newton.n) == PH.newton_iters and int(c.phase) == st._DONE
     np.testing.assert_array_equal(c.newton.t_fea, plan.grid[1])
 
+
+def test_rounding_is_a_config_field(box, tasks):
+    path = tasks[0]
+    t_n = float(path.duration)
+    state = nominal_timing(0.4 * t_n, t_n)
+    on = float(stop_margin(box, path, state, 0.05, CFG))
+    off = float(stop_margin(box, path, state, 0.05, dataclasses.replace(CFG, rounding=False)))
+    # The rounded torque enclosure is wider, by rounding error only.
+    assert off < on < off + 1e-9
