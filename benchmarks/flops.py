@@ -96,7 +96,8 @@ def main():
     s = TimingState(jnp.float64(0.3), jnp.float64(0.1), jnp.float64(0.0))
     cfg = st.StopTimeConfig(vectorize=True)
     rows.append(("stop_time (grid 32, K 16, Newton 4)", flops(
-        lambda s: st._solve(box, path, st.stop_transition(s), jnp.float64(0.5), cfg), s)))
+        lambda s: st.transition_time(box, path, st.stop_transition(s), jnp.float64(0.5), cfg),
+        s)))
     print("| function | flops per call |\n| --- | --- |")
     for name, n in rows:
         print(f"| {name} | {n:,} |")

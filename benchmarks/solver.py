@@ -88,7 +88,7 @@ def main(argv=None):
     dev = jax.devices()[0]
     info = dict(device=f"{dev.platform}: {dev.device_kind}", jax=jax.__version__,
                 python=platform.python_version(), XLA_FLAGS=os.environ.get("XLA_FLAGS", ""),
-                git_commit=git_commit(), unroll=dynamics._unroll())
+                git_commit=git_commit(), unroll=dynamics.unrolled())
     print("# Stop-time solve: reference grid vs screened search\n")
     for k, v in info.items():
         print(f"- {k}: `{v}`")

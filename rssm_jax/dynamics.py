@@ -42,13 +42,23 @@ import jax.numpy as jnp
 
 from rssm_jax import interval as iv
 from rssm_jax.interval import Interval
-from rssm_jax.robot import ParamBox, RobotModel, _payload_pi, inertial_pi
+from rssm_jax.robot import ParamBox, RobotModel, inertial_pi, payload_pi
 
-__all__ = ["rnea", "ia_rnea", "regressor", "friction", "ia_friction", "METHODS", "kinematics"]
+__all__ = [
+    "rnea",
+    "ia_rnea",
+    "regressor",
+    "friction",
+    "ia_friction",
+    "METHODS",
+    "kinematics",
+    "pi_of",
+    "unrolled",
+]
 
 METHODS = ("naive", "barycentric", "regressor")
 
-_m = iv._mul
+_m = iv.mul
 
 
 # Whether the link recursions are unrolled: None unrolls them on accelerators, where the
@@ -58,7 +68,8 @@ _m = iv._mul
 UNROLL: bool | None = None
 
 
-def _unroll() -> bool:
+def unrolled() -> bool:
+    """Whether the link recursions are unrolled (:data:`UNROLL`, or the backend's default)."""
     return jax.default_backend() != "cpu" if UNROLL is None else UNROLL
 
 
@@ -127,7 +138,7 @@ def kinematics(robot: RobotModel, q, qd, qdd):
     zero = jnp.zeros(3, robot.gravity.dtype)
     init = tuple(_like(v, promote) for v in (zero, zero, -robot.gravity))
     _, (ws, wds, vds) = jax.lax.scan(
-        step, init, (robot.rot, robot.pos, c, s, qd, qdd), unroll=_unroll()
+        step, init, (robot.rot, robot.pos, c, s, qd, qdd), unroll=unrolled()
     )
     return ws, wds, vds, (c, s)
 
@@ -244,13 +255,14 @@ def _backward(robot: RobotModel, cs, f_own, n_own):
         (zero, zero),
         (f_own, n_own, rot_next, pos_next, c_next, s_next),
         reverse=True,
-        unroll=_unroll(),
+        unroll=unrolled(),
     )
     return taus
 
 
-def _pi_of(robot: RobotModel):
-    """π (n, 10) of a point robot, payload merged into the last link."""
+def pi_of(robot: RobotModel):
+    """π (n, 10) of a point robot's links (m, m c, I about the joint origin), the payload
+    merged rigidly into the last link."""
     pi = inertial_pi(robot.mass, robot.com, robot.inertia)
     cp = robot.flange_pos + robot.flange_rot @ robot.payload_com
     Ip = robot.flange_rot @ robot.payload_inertia @ robot.flange_rot.T
@@ -289,7 +301,7 @@ def rnea(robot: RobotModel, q, qd, qdd) -> jax.Array:
     inertial and Coriolis terms by the Newton-Euler recursion plus friction."""
     q, qd, qdd = (jnp.asarray(x, dtype=jnp.result_type(x, float)) for x in (q, qd, qdd))
     _check_state(robot, q, qd, qdd)
-    return _bary_tau(robot, _pi_of(robot), q, qd, qdd) + friction(robot, qd)
+    return _bary_tau(robot, pi_of(robot), q, qd, qdd) + friction(robot, qd)
 
 
 def regressor(robot: RobotModel, q, qd, qdd):
@@ -315,7 +327,7 @@ def regressor(robot: RobotModel, q, qd, qdd):
 
     init = (_like(jnp.eye(3), promote), _like(jnp.zeros(3), promote))
     _, (Rw, ow) = jax.lax.scan(
-        frame, init, (robot.rot, robot.pos, c, s), unroll=_unroll()
+        frame, init, (robot.rot, robot.pos, c, s), unroll=unrolled()
     )  # base frame
     z = Rw[:, :, 2]  # (n, 3): z_i in the base frame
     RwT = Rw.swapaxes(-1, -2)
@@ -431,10 +443,10 @@ def _regressor_tau(box: ParamBox, q, qd, qdd):
     I = box.inertia
     Ivec = iv.stack([I[:, 0, 0], I[:, 0, 1], I[:, 0, 2], I[:, 1, 1], I[:, 1, 2], I[:, 2, 2]], -1)
     mask = (jnp.arange(n)[:, None] <= jnp.arange(n)[None, :]).astype(float)
-    unit_payload = _payload_pi(robot, jnp.asarray(1.0), box.payload_com, box.payload_gyration)
+    unit_payload = payload_pi(robot, jnp.asarray(1.0), box.payload_com, box.payload_gyration)
     if isinstance(Y, Interval):
         phi = iv.as_interval(phi0)
-        phi = Interval(iv._down(phi.lo - rad), iv._up(phi.hi + rad))
+        phi = Interval(iv.round_down(phi.lo - rad), iv.round_up(phi.hi + rad))
         mass_term = box.mass[None, :] * phi  # (i, j)
         inertia_term = iv.dot(Y[..., 4:10], Ivec[None])  # (i, j)
         tau = iv.isum((mass_term + inertia_term) * mask, axis=-1)
@@ -460,7 +472,7 @@ def _regressor_tau(box: ParamBox, q, qd, qdd):
             + radius
         )
         radius = radius + terms * eps * mag + n * jnp.finfo(mid.dtype).tiny
-    return Interval(iv._down(mid - radius), iv._up(mid + radius))
+    return Interval(iv.round_down(mid - radius), iv.round_up(mid + radius))
 
 
 def ia_rnea(box: ParamBox, q, qd, qdd, method: str = "regressor") -> Interval:

@@ -42,6 +42,9 @@ __all__ = [
     "cos",
     "sign",
     "abs_max",
+    "mul",
+    "round_down",
+    "round_up",
 ]
 
 # Whether operations widen their results. Its value is part of every jit cache key (a
@@ -68,11 +71,13 @@ def rounding_enabled() -> bool:
 # tiny) flushes to 0 only where 0 still bounds the exact value), and without FTZ/DAZ
 # (GPU float64) subnormals are exact anyway. The constructors widen subnormal endpoints
 # given by the caller (_flush_out).
-def _down(x: jax.Array) -> jax.Array:
+def round_down(x: jax.Array) -> jax.Array:
+    """x moved one ulp and ``tiny`` towards −inf (x itself with rounding off)."""
     return jnp.nextafter(x, -jnp.inf) - _tiny(x) if rounding_enabled() else x
 
 
-def _up(x: jax.Array) -> jax.Array:
+def round_up(x: jax.Array) -> jax.Array:
+    """x moved one ulp and ``tiny`` towards +inf (x itself with rounding off)."""
     return jnp.nextafter(x, jnp.inf) + _tiny(x) if rounding_enabled() else x
 
 
@@ -161,7 +166,7 @@ class Interval:
     def rad(self) -> jax.Array:
         """Radius about :attr:`mid`, rounded up so ``[mid - rad, mid + rad]`` covers the box."""
         m = self.mid
-        return _up(jnp.maximum(self.hi - m, m - self.lo))
+        return round_up(jnp.maximum(self.hi - m, m - self.lo))
 
     @property
     def width(self) -> jax.Array:
@@ -203,21 +208,21 @@ class Interval:
 
     def __add__(self, other) -> Interval:
         if isinstance(other, Interval):
-            return Interval(_down(self.lo + other.lo), _up(self.hi + other.hi))
+            return Interval(round_down(self.lo + other.lo), round_up(self.hi + other.hi))
         other = jnp.asarray(other)
-        return Interval(_down(self.lo + other), _up(self.hi + other))
+        return Interval(round_down(self.lo + other), round_up(self.hi + other))
 
     __radd__ = __add__
 
     def __sub__(self, other) -> Interval:
         if isinstance(other, Interval):
-            return Interval(_down(self.lo - other.hi), _up(self.hi - other.lo))
+            return Interval(round_down(self.lo - other.hi), round_up(self.hi - other.lo))
         other = jnp.asarray(other)
-        return Interval(_down(self.lo - other), _up(self.hi - other))
+        return Interval(round_down(self.lo - other), round_up(self.hi - other))
 
     def __rsub__(self, other) -> Interval:
         other = jnp.asarray(other)
-        return Interval(_down(other - self.hi), _up(other - self.lo))
+        return Interval(round_down(other - self.hi), round_up(other - self.lo))
 
     def __mul__(self, other) -> Interval:
         if isinstance(other, Interval):
@@ -226,7 +231,7 @@ class Interval:
             )
             lo, hi = jnp.min(p, axis=0), jnp.max(p, axis=0)
             if rounding_enabled():
-                lo, hi = _no_nan(_down(lo - _tiny(lo)), _up(hi + _tiny(hi)))
+                lo, hi = _no_nan(round_down(lo - _tiny(lo)), round_up(hi + _tiny(hi)))
             return Interval(lo, hi)
         other = jnp.asarray(other)
         a, b = self.lo * other, self.hi * other
@@ -235,7 +240,7 @@ class Interval:
             # A subnormal ``other`` is read as 0 on CPU, where the product is |x| * tiny:
             # widen by tiny * (1 + |x|) (t * |x| < tiny flushes to 0, but tiny covers it).
             e = _tiny(lo) * (1 + abs_max(self))
-            lo, hi = _no_nan(_down(lo - e), _up(hi + e))
+            lo, hi = _no_nan(round_down(lo - e), round_up(hi + e))
         return Interval(lo, hi)
 
     __rmul__ = __mul__
@@ -261,7 +266,7 @@ def _div_real(x: Interval, d) -> Interval:
     a, b = x.lo / d, x.hi / d
     lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
     if rounding_enabled():
-        lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
+        lo, hi = round_down(lo - _tiny(lo)), round_up(hi + _tiny(hi))
         # A zero or subnormal divisor (read as 0 on CPU) gives the whole line, not inf/NaN.
         small = ~(jnp.abs(d) >= _tiny(lo))
         lo, hi = jnp.where(small, -jnp.inf, lo), jnp.where(small, jnp.inf, hi)
@@ -317,7 +322,7 @@ def isum(x, axis=None):
             # inf - inf) bounds nothing: that side becomes infinite.
             lo = jnp.where(lo < jnp.inf, lo - (err_lo * (1 + 4 * u) + t), -jnp.inf)
             hi = jnp.where(hi > -jnp.inf, hi + (err_hi * (1 + 4 * u) + t), jnp.inf)
-        lo, hi = _down(lo), _up(hi)
+        lo, hi = round_down(lo), round_up(hi)
     return Interval(lo, hi)
 
 
@@ -329,7 +334,7 @@ def _axis_len(shape, axis) -> int:
     return n
 
 
-def _mul(a, b):
+def mul(a, b):
     """Product that works for any mix of arrays and intervals."""
     if isinstance(a, Interval) or isinstance(b, Interval):
         return a * b if isinstance(a, Interval) else b * a
@@ -358,11 +363,11 @@ def matvec(A, x):
             s = jnp.sum(jnp.abs(m) + r, axis=-1, keepdims=True)
             rad = (rad + err) * (1 + 4 * u) + _tiny(c) * (4 * k + 2 * s)
             # (overflow gives inf - inf = NaN in c or c -+ rad)
-            return Interval(*_no_nan(_down(c - rad), _up(c + rad)))
+            return Interval(*_no_nan(round_down(c - rad), round_up(c + rad)))
         return Interval(c - rad, c + rad)
     if not isinstance(A, Interval) and not isinstance(x, Interval):
         return _rmatvec(A, x)
-    return isum(_mul(A, _expand(x, -2)), axis=-1)
+    return isum(mul(A, _expand(x, -2)), axis=-1)
 
 
 def _rmatvec(A, x):
@@ -386,7 +391,7 @@ def dot(a, b):
         return matvec(jnp.expand_dims(jnp.asarray(a), -2), b)[..., 0]
     if isinstance(a, Interval) and not isinstance(b, Interval):
         return matvec(jnp.expand_dims(jnp.asarray(b), -2), a)[..., 0]
-    return isum(_mul(a, b), axis=-1)
+    return isum(mul(a, b), axis=-1)
 
 
 def cross(a, b):
@@ -395,9 +400,9 @@ def cross(a, b):
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return stack(
         [
-            _mul(a1, b2) - _mul(a2, b1),
-            _mul(a2, b0) - _mul(a0, b2),
-            _mul(a0, b1) - _mul(a1, b0),
+            mul(a1, b2) - mul(a2, b1),
+            mul(a2, b0) - mul(a0, b2),
+            mul(a0, b1) - mul(a1, b0),
         ],
         axis=-1,
     )
@@ -411,7 +416,7 @@ def square(x):
     hi = jnp.maximum(a, b)
     lo = jnp.where((x.lo <= 0) & (x.hi >= 0), 0.0, jnp.minimum(a, b))
     if rounding_enabled():
-        lo, hi = jnp.maximum(_down(lo - _tiny(lo)), 0.0), _up(hi + _tiny(hi))
+        lo, hi = jnp.maximum(round_down(lo - _tiny(lo)), 0.0), round_up(hi + _tiny(hi))
     return Interval(lo, hi)
 
 

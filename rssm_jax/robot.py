@@ -40,6 +40,7 @@ __all__ = [
     "param_box",
     "sample_params",
     "inertial_pi",
+    "payload_pi",
     "pi_to_inertial",
     "is_physically_consistent",
 ]
@@ -183,7 +184,7 @@ def _skew_sq(c):
     """|c|² I − c cᵀ for (..., 3) arrays or intervals (the parallel-axis matrix)."""
     x, y, z = c[..., 0], c[..., 1], c[..., 2]
     xx, yy, zz = iv.square(x), iv.square(y), iv.square(z)
-    xy, xz, yz = iv._mul(x, y), iv._mul(x, z), iv._mul(y, z)
+    xy, xz, yz = iv.mul(x, y), iv.mul(x, z), iv.mul(y, z)
     return xx, yy, zz, xy, xz, yz
 
 
@@ -195,15 +196,15 @@ def inertial_pi(mass, com, inertia):
     intervals each element is evaluated with every variable once (products of
     independent intervals), so the result is the exact box hull of the image.
     """
-    h = [iv._mul(mass, com[..., k]) for k in range(3)]
+    h = [iv.mul(mass, com[..., k]) for k in range(3)]
     xx, yy, zz, xy, xz, yz = _skew_sq(com)
     I = inertia
-    Ixx = I[..., 0, 0] + iv._mul(mass, yy + zz)
-    Iyy = I[..., 1, 1] + iv._mul(mass, xx + zz)
-    Izz = I[..., 2, 2] + iv._mul(mass, xx + yy)
-    Ixy = I[..., 0, 1] - iv._mul(mass, xy)
-    Ixz = I[..., 0, 2] - iv._mul(mass, xz)
-    Iyz = I[..., 1, 2] - iv._mul(mass, yz)
+    Ixx = I[..., 0, 0] + iv.mul(mass, yy + zz)
+    Iyy = I[..., 1, 1] + iv.mul(mass, xx + zz)
+    Izz = I[..., 2, 2] + iv.mul(mass, xx + yy)
+    Ixy = I[..., 0, 1] - iv.mul(mass, xy)
+    Ixz = I[..., 0, 2] - iv.mul(mass, xz)
+    Iyz = I[..., 1, 2] - iv.mul(mass, yz)
     return iv.stack([mass, *h, Ixx, Ixy, Ixz, Iyy, Iyz, Izz], axis=-1)
 
 
@@ -446,13 +447,13 @@ def param_box(robot: RobotModel, unc: Uncertainty) -> ParamBox:
     pc = jnp.asarray(unc.payload_com, float)
     k = jnp.asarray(unc.payload_radius_of_gyration, float)
     pi = inertial_pi(mass, com, inertia)
-    pi_payload = _payload_pi(robot, pm, pc, k)
+    pi_payload = payload_pi(robot, pm, pc, k)
     pi_last = pi[-1] + pi_payload
     pi = Interval(pi.lo.at[-1].set(pi_last.lo), pi.hi.at[-1].set(pi_last.hi))
     return ParamBox(robot, mass, com, inertia, fv, fc, pm, pc, k, pi)
 
 
-def _payload_pi(robot: RobotModel, mass, com_f, k):
+def payload_pi(robot: RobotModel, mass, com_f, k):
     """π of the payload about the last joint origin: m·(1, c, k² 1 + |c|² 1 − c cᵀ)."""
     c = robot.flange_pos + robot.flange_rot @ com_f
     unit = inertial_pi(jnp.asarray(1.0), c, (k * k) * jnp.eye(3))

@@ -79,9 +79,9 @@ import numpy as np
 from rssm_jax import interval as iv
 from rssm_jax._util import concrete, select
 from rssm_jax._util import static as _static
-from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, rnea
+from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, pi_of, rnea
 from rssm_jax.interval import Interval
-from rssm_jax.robot import ParamBox, RobotModel, inertial_pi, pi_to_inertial
+from rssm_jax.robot import ParamBox, RobotModel, pi_to_inertial
 from rssm_jax.trajectory import (
     Path,
     TimingState,
@@ -354,10 +354,7 @@ def _point_box(robot: RobotModel) -> ParamBox:
     The payload is merged rigidly into the last link (as ``rnea`` does through π), so the
     box needs no payload fields of its own.
     """
-    pi = inertial_pi(robot.mass, robot.com, robot.inertia)
-    cp = robot.flange_pos + robot.flange_rot @ robot.payload_com
-    Ip = robot.flange_rot @ robot.payload_inertia @ robot.flange_rot.T
-    pi = pi.at[-1].add(inertial_pi(robot.payload_mass, cp, Ip))
+    pi = pi_of(robot)
     mass, com, inertia = pi_to_inertial(pi)
     a = iv.as_interval
     zero = jnp.zeros((), robot.mass.dtype)
