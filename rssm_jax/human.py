@@ -55,6 +55,7 @@ import numpy as np
 
 from rssm_jax._util import static as _static
 from rssm_jax.geometry import Capsule
+from rssm_jax.trajectory import P1_MAX
 
 __all__ = [
     "HumanConfig",
@@ -74,8 +75,6 @@ CAPSULE_NAMES = (
     "forearm_left",
     "forearm_right",
 )
-
-_P1_MAX = 1.875  # max of the smoothstep's derivative p'(u) = 30 u² (1 − u)², at u = 1/2
 
 
 @jax.tree_util.register_dataclass
@@ -275,7 +274,7 @@ def _turn_speed(cfg: HumanConfig) -> float:
     times the largest horizontal distance from the body axis, reached at an endpoint."""
     P = body_segments(cfg)
     r = float(np.max(np.hypot(P[..., 0], P[..., 1])))
-    return np.pi * _P1_MAX / cfg.turn_s * r
+    return np.pi * P1_MAX / cfg.turn_s * r
 
 
 def _fail(field, value, why):

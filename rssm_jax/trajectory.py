@@ -40,6 +40,7 @@ __all__ = [
     "TaskConfig",
     "TaskDraw",
     "PANDA_READY",
+    "P1_MAX",
     "make_path",
     "path_eval",
     "joint_state",
@@ -126,9 +127,10 @@ def _p2(u):
     return 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
 
 
-_P1_MAX = 1.875  # p'(1/2)
+# The largest |p'| of the quintic smoothstep p(u) = 10u³ − 15u⁴ + 6u⁵: p'(u) = 30 u² (1 − u)²,
+# at u = 1/2 (a path's segments; the human's turns, rssm_jax.human).
+P1_MAX = 1.875
 _P2_CRIT = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)  # roots of p'''
-_P2_EXT = 10.0 / np.sqrt(3.0)  # |p''| at those roots
 
 
 def path_eval(path: Path, gamma):
@@ -464,7 +466,7 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     u = jax.random.uniform(key, (cfg.candidates, W, n), dtype=dtype)
     cand = lo + u * (hi - lo)
     full = jnp.concatenate([jnp.broadcast_to(ready, (cfg.candidates, 1, n)), cand], axis=1)
-    peak = jnp.abs(jnp.diff(full, axis=1)) * (_P1_MAX / cfg.segment_time)
+    peak = jnp.abs(jnp.diff(full, axis=1)) * (P1_MAX / cfg.segment_time)
     vel_ok = jnp.all(peak <= cfg.velocity_scale * robot.qd_max, axis=(1, 2))
     M = min(cfg.torque_candidates, cfg.candidates)
     idx = jnp.nonzero(vel_ok, size=M, fill_value=0)[0]
