@@ -38,7 +38,7 @@ from rssm_jax import plant as plant_mod
 from rssm_jax import safety, supervisor
 from rssm_jax._util import select
 from rssm_jax.human import HumanConfig, human_capsules, speed_bound
-from rssm_jax.robot import RobotModel, Uncertainty, panda, param_box, sample_params
+from rssm_jax.robot import ParamBox, RobotModel, Uncertainty, panda, param_box, sample_params
 from rssm_jax.stoptime import StopTimeConfig
 from rssm_jax.trajectory import Path, joint_state, random_task
 
@@ -110,7 +110,7 @@ class RunInputs:
     path: Path
     true: RobotModel
     phase: jax.Array
-    model: object
+    model: ParamBox | RobotModel
 
 
 @jax.tree_util.register_dataclass
