@@ -5,31 +5,40 @@ import os
 
 import jax
 import pandas as pd
+import pytest
 
 from rssm_jax.config import load_config
 from rssm_jax.study import run_study
 
 
-def test_quick_study_resumes_to_the_same_results(tmp_path):
+@pytest.fixture
+def compiled():
+    """The names of the functions XLA compiles while the test runs (listened to only
+    for the test's duration)."""
+    names = []
+
+    def listener(event, secs, fun_name="", **kw):
+        if event == "/jax/core/compile/backend_compile_duration":
+            names.append(str(fun_name))
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    yield names
+    jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def test_quick_study_resumes_to_the_same_results(tmp_path, compiled):
     # Both runs in one chunk, streamed through one slot: run 1 starts when run 0 is done.
     cfg = load_config("configs/quick.toml").replace(
         "study", chunk_runs=2, slots=1, payload_bounds=[0.5]
     )
     out = str(tmp_path / "quick")
-    chunk_compiles = []
     programs = ("_run_chunk", "_init_lanes")
-    jax.monitoring.register_event_duration_secs_listener(
-        lambda event, secs, fun_name="", **kw: chunk_compiles.append(str(fun_name))
-        if event == "/jax/core/compile/backend_compile_duration"
-        and any(f in str(fun_name) for f in programs)
-        else None
-    )
     prov = run_study(cfg, out)
     # The chunk's programs compiled ahead, while the tasks were drawn, served the
     # simulation: the study compiled each once (none if an earlier test compiled the
     # same shapes).
-    once = lambda: all(sum(f in c for c in chunk_compiles) <= 1 for f in programs)
-    assert once(), chunk_compiles
+    once = lambda: all(sum(f in c for c in compiled) <= 1 for f in programs)
+    assert once(), compiled
     first = pd.read_csv(os.path.join(out, "runs.csv"))
     assert len(first) == 2 and first["done"].all()
     for name in (
@@ -57,7 +66,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path):
     assert any("1 lanes resumed" in line for line in lines), lines
     again = pd.read_csv(os.path.join(out, "runs.csv"))
     pd.testing.assert_frame_equal(first, again)
-    assert once(), chunk_compiles
+    assert once(), compiled
     # Interrupted after the last run was done, before the chunk file was written: the
     # partial file holds every lane and nothing is simulated or compiled.
     with open(chunk) as fh:
