@@ -6,8 +6,7 @@
 #   bash benchmarks/gpu.sh sim20 dynamics stoptime     # issue 2-4 figures
 #   bash benchmarks/gpu.sh solver table1               # issue 6: solve paths, make table1
 #   bash benchmarks/gpu.sh robustness
-#   bash benchmarks/gpu.sh checkloop table1            # the chunk against two split loops; Table 1
-# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_SOLVER, T_LOOP, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
+# Time limits (s) per stage: T_SIM, T_DYN, T_ST, T_SOLVER, T_TABLE1, T_ROBUSTNESS (or T_STUDY);
 # STUDY_ARGS: extra CLI arguments of the studies (e.g. --chunk-runs 50).
 set -uo pipefail
 OUT=${OUT:-gpu_out}
@@ -33,8 +32,6 @@ for stage in "$@"; do
                 --ia-sizes 10000,100000,369600 --unroll $u --json "$OUT/solver_unroll_$u.json" \
                 > "$OUT/solver_unroll_$u.log" 2>&1
             done ;;
-    checkloop) timeout "${T_LOOP:-300}" python3 benchmarks/check_loop.py --lanes 700 --checks 200 \
-                 > "$OUT/check_loop.log" 2>&1 ;;
     stoptime) timeout "${T_ST:-150}" python3 benchmarks/stoptime.py --slsqp-states 0 \
                 --cont-states 0 --sizes 1,1000,10000,100000 > "$OUT/stoptime.log" 2>&1 ;;
     table1|robustness)
