@@ -9,8 +9,8 @@ is computed in the working precision and then widened outward by one ulp with
 ``jnp.nextafter`` (IEEE operations are correctly rounded, so one ulp covers them), sums of
 many terms by the a-priori bound ``gamma_n * sum|x_i|`` of Higham (2002, eq. 3.5), and
 ``sin``/``cos`` by a few ulps more than libm's error. :func:`outward_rounding` switches
-the widening off, for speed studies only; it is read when a function is traced, so it
-must be set before ``jax.jit`` compiles.
+the widening off, for speed studies and derivatives only; it is read when a function is
+traced and is part of the jit cache key, so a compiled function always matches it.
 
 Every function here is jit- and vmap-compatible; shapes broadcast as in ``jax.numpy``.
 """
@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Iterator
 
 import jax
 import jax.numpy as jnp
+
+from rssm_jax._util import concrete
 
 __all__ = [
     "Interval",
@@ -41,24 +42,25 @@ __all__ = [
     "cos",
     "sign",
     "abs_max",
+    "mul",
+    "round_down",
+    "round_up",
 ]
 
-_ROUNDING = [True]
+# Whether operations widen their results. Its value is part of every jit cache key (a
+# jax user context), so a function traced with rounding off is never reused with it on.
+_ROUNDING = jax.make_user_context(True)
 
 
-@contextlib.contextmanager
-def outward_rounding(enabled: bool) -> Iterator[None]:
-    """Turns outward rounding on or off inside the block (read at trace time)."""
-    old = _ROUNDING[0]
-    _ROUNDING[0] = bool(enabled)
-    try:
-        yield
-    finally:
-        _ROUNDING[0] = old
+def outward_rounding(enabled: bool) -> contextlib.AbstractContextManager:
+    """Turns outward rounding on or off inside the block; jitted functions called in it
+    are traced and compiled for that setting."""
+    return _ROUNDING(bool(enabled))
 
 
 def rounding_enabled() -> bool:
-    return _ROUNDING[0]
+    """Whether outward rounding is on (read where a function is traced)."""
+    return bool(_ROUNDING.value)
 
 
 # XLA's CPU backend flushes subnormal results to zero and reads subnormal operands as zero
@@ -69,12 +71,14 @@ def rounding_enabled() -> bool:
 # tiny) flushes to 0 only where 0 still bounds the exact value), and without FTZ/DAZ
 # (GPU float64) subnormals are exact anyway. The constructors widen subnormal endpoints
 # given by the caller (_flush_out).
-def _down(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, -jnp.inf) - _tiny(x) if _ROUNDING[0] else x
+def round_down(x: jax.Array) -> jax.Array:
+    """x moved one ulp and ``tiny`` towards −inf (x itself with rounding off)."""
+    return jnp.nextafter(x, -jnp.inf) - _tiny(x) if rounding_enabled() else x
 
 
-def _up(x: jax.Array) -> jax.Array:
-    return jnp.nextafter(x, jnp.inf) + _tiny(x) if _ROUNDING[0] else x
+def round_up(x: jax.Array) -> jax.Array:
+    """x moved one ulp and ``tiny`` towards +inf (x itself with rounding off)."""
+    return jnp.nextafter(x, jnp.inf) + _tiny(x) if rounding_enabled() else x
 
 
 def _flush_out(lo: jax.Array, hi: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -125,7 +129,7 @@ class Interval:
             raise ValueError(f"Interval: lo has shape {lo.shape} but hi has shape {hi.shape}")
         dtype = jnp.result_type(lo, hi, float)
         lo, hi = lo.astype(dtype), hi.astype(dtype)
-        if check and not isinstance(lo, jax.core.Tracer) and not isinstance(hi, jax.core.Tracer):
+        if check and concrete(lo, hi):
             bad = ~(lo <= hi)
             if bool(jnp.any(bad)):
                 idx = tuple(int(i) for i in jnp.argwhere(bad)[0])
@@ -162,7 +166,7 @@ class Interval:
     def rad(self) -> jax.Array:
         """Radius about :attr:`mid`, rounded up so ``[mid - rad, mid + rad]`` covers the box."""
         m = self.mid
-        return _up(jnp.maximum(self.hi - m, m - self.lo))
+        return round_up(jnp.maximum(self.hi - m, m - self.lo))
 
     @property
     def width(self) -> jax.Array:
@@ -204,21 +208,21 @@ class Interval:
 
     def __add__(self, other) -> Interval:
         if isinstance(other, Interval):
-            return Interval(_down(self.lo + other.lo), _up(self.hi + other.hi))
+            return Interval(round_down(self.lo + other.lo), round_up(self.hi + other.hi))
         other = jnp.asarray(other)
-        return Interval(_down(self.lo + other), _up(self.hi + other))
+        return Interval(round_down(self.lo + other), round_up(self.hi + other))
 
     __radd__ = __add__
 
     def __sub__(self, other) -> Interval:
         if isinstance(other, Interval):
-            return Interval(_down(self.lo - other.hi), _up(self.hi - other.lo))
+            return Interval(round_down(self.lo - other.hi), round_up(self.hi - other.lo))
         other = jnp.asarray(other)
-        return Interval(_down(self.lo - other), _up(self.hi - other))
+        return Interval(round_down(self.lo - other), round_up(self.hi - other))
 
     def __rsub__(self, other) -> Interval:
         other = jnp.asarray(other)
-        return Interval(_down(other - self.hi), _up(other - self.lo))
+        return Interval(round_down(other - self.hi), round_up(other - self.lo))
 
     def __mul__(self, other) -> Interval:
         if isinstance(other, Interval):
@@ -226,17 +230,17 @@ class Interval:
                 [self.lo * other.lo, self.lo * other.hi, self.hi * other.lo, self.hi * other.hi]
             )
             lo, hi = jnp.min(p, axis=0), jnp.max(p, axis=0)
-            if _ROUNDING[0]:
-                lo, hi = _no_nan(_down(lo - _tiny(lo)), _up(hi + _tiny(hi)))
+            if rounding_enabled():
+                lo, hi = _no_nan(round_down(lo - _tiny(lo)), round_up(hi + _tiny(hi)))
             return Interval(lo, hi)
         other = jnp.asarray(other)
         a, b = self.lo * other, self.hi * other
         lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
-        if _ROUNDING[0]:
+        if rounding_enabled():
             # A subnormal ``other`` is read as 0 on CPU, where the product is |x| * tiny:
             # widen by tiny * (1 + |x|) (t * |x| < tiny flushes to 0, but tiny covers it).
             e = _tiny(lo) * (1 + abs_max(self))
-            lo, hi = _no_nan(_down(lo - e), _up(hi + e))
+            lo, hi = _no_nan(round_down(lo - e), round_up(hi + e))
         return Interval(lo, hi)
 
     __rmul__ = __mul__
@@ -261,8 +265,8 @@ def _div_real(x: Interval, d) -> Interval:
     d = jnp.asarray(d)
     a, b = x.lo / d, x.hi / d
     lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
-    if _ROUNDING[0]:
-        lo, hi = _down(lo - _tiny(lo)), _up(hi + _tiny(hi))
+    if rounding_enabled():
+        lo, hi = round_down(lo - _tiny(lo)), round_up(hi + _tiny(hi))
         # A zero or subnormal divisor (read as 0 on CPU) gives the whole line, not inf/NaN.
         small = ~(jnp.abs(d) >= _tiny(lo))
         lo, hi = jnp.where(small, -jnp.inf, lo), jnp.where(small, jnp.inf, hi)
@@ -304,7 +308,7 @@ def isum(x, axis=None):
     if not isinstance(x, Interval):
         return jnp.sum(x, axis=axis)
     lo, hi = jnp.sum(x.lo, axis=axis), jnp.sum(x.hi, axis=axis)
-    if _ROUNDING[0]:
+    if rounding_enabled():
         n = x.lo.size if axis is None else _axis_len(x.lo.shape, axis)
         if n > 1:
             u = _eps(lo) / 2
@@ -318,7 +322,7 @@ def isum(x, axis=None):
             # inf - inf) bounds nothing: that side becomes infinite.
             lo = jnp.where(lo < jnp.inf, lo - (err_lo * (1 + 4 * u) + t), -jnp.inf)
             hi = jnp.where(hi > -jnp.inf, hi + (err_hi * (1 + 4 * u) + t), jnp.inf)
-        lo, hi = _down(lo), _up(hi)
+        lo, hi = round_down(lo), round_up(hi)
     return Interval(lo, hi)
 
 
@@ -330,7 +334,7 @@ def _axis_len(shape, axis) -> int:
     return n
 
 
-def _mul(a, b):
+def mul(a, b):
     """Product that works for any mix of arrays and intervals."""
     if isinstance(a, Interval) or isinstance(b, Interval):
         return a * b if isinstance(a, Interval) else b * a
@@ -349,7 +353,7 @@ def matvec(A, x):
         absA = jnp.abs(A)
         c = _rmatvec(A, m)
         rad = _rmatvec(absA, r)
-        if _ROUNDING[0]:
+        if rounding_enabled():
             k = A.shape[-1]
             u = _eps(c) / 2
             gamma = (k + 2) * u / (1 - (k + 2) * u)
@@ -359,11 +363,11 @@ def matvec(A, x):
             s = jnp.sum(jnp.abs(m) + r, axis=-1, keepdims=True)
             rad = (rad + err) * (1 + 4 * u) + _tiny(c) * (4 * k + 2 * s)
             # (overflow gives inf - inf = NaN in c or c -+ rad)
-            return Interval(*_no_nan(_down(c - rad), _up(c + rad)))
+            return Interval(*_no_nan(round_down(c - rad), round_up(c + rad)))
         return Interval(c - rad, c + rad)
     if not isinstance(A, Interval) and not isinstance(x, Interval):
         return _rmatvec(A, x)
-    return isum(_mul(A, _expand(x, -2)), axis=-1)
+    return isum(mul(A, _expand(x, -2)), axis=-1)
 
 
 def _rmatvec(A, x):
@@ -387,7 +391,7 @@ def dot(a, b):
         return matvec(jnp.expand_dims(jnp.asarray(a), -2), b)[..., 0]
     if isinstance(a, Interval) and not isinstance(b, Interval):
         return matvec(jnp.expand_dims(jnp.asarray(b), -2), a)[..., 0]
-    return isum(_mul(a, b), axis=-1)
+    return isum(mul(a, b), axis=-1)
 
 
 def cross(a, b):
@@ -396,9 +400,9 @@ def cross(a, b):
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return stack(
         [
-            _mul(a1, b2) - _mul(a2, b1),
-            _mul(a2, b0) - _mul(a0, b2),
-            _mul(a0, b1) - _mul(a1, b0),
+            mul(a1, b2) - mul(a2, b1),
+            mul(a2, b0) - mul(a0, b2),
+            mul(a0, b1) - mul(a1, b0),
         ],
         axis=-1,
     )
@@ -411,8 +415,8 @@ def square(x):
     a, b = x.lo * x.lo, x.hi * x.hi
     hi = jnp.maximum(a, b)
     lo = jnp.where((x.lo <= 0) & (x.hi >= 0), 0.0, jnp.minimum(a, b))
-    if _ROUNDING[0]:
-        lo, hi = jnp.maximum(_down(lo - _tiny(lo)), 0.0), _up(hi + _tiny(hi))
+    if rounding_enabled():
+        lo, hi = jnp.maximum(round_down(lo - _tiny(lo)), 0.0), round_up(hi + _tiny(hi))
     return Interval(lo, hi)
 
 
@@ -441,7 +445,7 @@ def cos(x):
     full = (x.hi - x.lo) >= two_pi
     hi = jnp.where(has_max | full, 1.0, hi)
     lo = jnp.where(has_min | full, -1.0, lo)
-    if _ROUNDING[0]:
+    if rounding_enabled():
         e = _TRIG_ULPS * _eps(lo)
         lo, hi = jnp.maximum(lo - e, -1.0), jnp.minimum(hi + e, 1.0)
     return Interval(lo, hi)

@@ -44,7 +44,8 @@ a vmapped batch runs each as long as its slowest lane):
    T_prev when feasible), the best returned;
 4. nothing feasible: t_wc with ``feasible=False``.
 
-The returned T always has m(T) <= 0 (as computed, outward rounding on) when feasible.
+The returned T always has m(T) <= 0 (as computed, outward rounding on by default) when
+feasible.
 
 Restarts (:func:`restart_time`): the same solver times the restart ramp of
 :func:`~rssm_jax.trajectory.restart_timing` from rest (γ̇ from 0 to 1 / t_n in T): the
@@ -75,9 +76,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
-from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, rnea
+from rssm_jax._util import concrete, select
+from rssm_jax._util import static as _static
+from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, pi_of, rnea
 from rssm_jax.interval import Interval
-from rssm_jax.robot import ParamBox, RobotModel, inertial_pi, pi_to_inertial
+from rssm_jax.robot import ParamBox, RobotModel, pi_to_inertial
 from rssm_jax.trajectory import (
     Path,
     TimingState,
@@ -107,10 +110,6 @@ __all__ = [
 MODES = ("samples", "continuous")
 
 
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
-
-
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class StopTimeConfig:
@@ -132,6 +131,8 @@ class StopTimeConfig:
     screen: samples per grid point in the screened grid search (solver step 1 in the
       module docstring); 0 evaluates every grid point in full (the reference path).
       Same result either way; the screen applies when n_brackets == 1 and w1 < w0.
+    rounding: the interval torques rounded outward (False drops floating-point error
+      from the certificate, for speed studies only).
     """
 
     grid: int = _static(default=32)
@@ -148,6 +149,7 @@ class StopTimeConfig:
     vectorize: bool | None = _static(default=None)
     corners: bool = _static(default=True)
     screen: int = _static(default=1)
+    rounding: bool = _static(default=True)
 
     def __post_init__(self):
         if self.grid < 2:
@@ -251,10 +253,6 @@ def restart_transition(gamma0, t_n, t_ramp_min, cfg: StopTimeConfig) -> Transiti
 # --------------------------------------------------------------------------------------
 
 
-def _concrete(*xs) -> bool:
-    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
-
-
 def valid_inputs(path: Path, state: TimingState, T=None, ts_prev=None, cfg=None) -> jax.Array:
     """() bool: the path is finite, 0 <= γ* <= 1, γ̇* >= 0, all finite, T > 0 (if given),
     T_prev finite in [t_min, t_wc] (if given). jit-compatible."""
@@ -272,7 +270,7 @@ def valid_inputs(path: Path, state: TimingState, T=None, ts_prev=None, cfg=None)
 
 def _raise_if_invalid(fn, path, state, T=None, ts_prev=None, cfg=None):
     """Eager checks with messages; a no-op on tracers (see the module docstring)."""
-    if not _concrete(path, state, T, ts_prev):
+    if not concrete(path, state, T, ts_prev):
         return
     w = np.asarray(path.waypoints)
     if w.ndim != 2:
@@ -341,12 +339,7 @@ def _sanitise(path: Path, state: TimingState, ok):
         jnp.isfinite(path.segment_time) & (path.segment_time > 0), path.segment_time, 1.0
     )
     z = jnp.zeros_like(state.gamma)
-    state = TimingState(
-        jnp.where(ok, state.gamma, z),
-        jnp.where(ok, state.gamma_dot, z),
-        jnp.where(ok, state.gamma_ddot, z),
-    )
-    return Path(w, st), state
+    return Path(w, st), select(ok, state, TimingState(z, z, z))
 
 
 # --------------------------------------------------------------------------------------
@@ -360,10 +353,7 @@ def _point_box(robot: RobotModel) -> ParamBox:
     The payload is merged rigidly into the last link (as ``rnea`` does through π), so the
     box needs no payload fields of its own.
     """
-    pi = inertial_pi(robot.mass, robot.com, robot.inertia)
-    cp = robot.flange_pos + robot.flange_rot @ robot.payload_com
-    Ip = robot.flange_rot @ robot.payload_inertia @ robot.flange_rot.T
-    pi = pi.at[-1].add(inertial_pi(robot.payload_mass, cp, Ip))
+    pi = pi_of(robot)
     mass, com, inertia = pi_to_inertial(pi)
     a = iv.as_interval
     zero = jnp.zeros((), robot.mass.dtype)
@@ -405,7 +395,7 @@ def _law_timing(tr: Transition, T, s):
     """The timing s T (s) into the transition of duration T."""
     stop = stop_timing(tr.state, T, s * T)
     ramp = restart_timing(tr.state.gamma, s * T, tr.t_n, T)
-    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+    return select(tr.restart, ramp, stop)
 
 
 def _law_enclosure(tr: Transition, T, s_lo, s_hi, s_k):
@@ -413,7 +403,7 @@ def _law_enclosure(tr: Transition, T, s_lo, s_hi, s_k):
     point timing at s_k T as a degenerate interval (see the module docstring)."""
     stop = stop_timing_enclosure(tr.state, T, s_lo, s_hi)
     ramp = jax.tree.map(iv.as_interval, _law_timing(tr, T, s_k))
-    return jax.tree.map(lambda a, b: jnp.where(tr.restart, a, b), ramp, stop)
+    return select(tr.restart, ramp, stop)
 
 
 def _ratio_at(cfg: StopTimeConfig, model, path: Path, tr: Transition, T, k):
@@ -562,7 +552,8 @@ def _transition_margin(model, path, tr: Transition, T, cfg):
     ok = _valid_transition(path, tr) & jnp.isfinite(T) & (T > 0.0)
     path_s, tr_s = _sanitise_transition(path, tr, ok)
     x = jnp.where(ok, T / tr_s.scale, cfg.t_wc)
-    m = _margin(cfg, model, path_s, tr_s, x)
+    with iv.outward_rounding(cfg.rounding):
+        m = _margin(cfg, model, path_s, tr_s, x)
     return jnp.where(ok, m, jnp.inf)
 
 
@@ -648,7 +639,7 @@ def _newton_step(cfg, b: _Newton, m, dm) -> _Newton:
         feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
     )
     new = _Newton(t_inf, t_fea, m_fea, t_next, conv, b.n + 1)
-    return jax.tree.map(lambda old, nw: jnp.where(b.done, old, nw), b, new)
+    return select(b.done, b, new)
 
 
 def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
@@ -675,6 +666,11 @@ def _solve(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active=Tru
     """The solve in the solver's units x ∈ [t_min, t_wc] (duration x · tr.scale); ts_prev
     in those units too. Returns ts in seconds. Lanes with ``active`` False are flagged
     infeasible and skip the searches that loop."""
+    with iv.outward_rounding(cfg.rounding):
+        return _solve_rounded(model, path, tr, ts_prev, cfg, active)
+
+
+def _solve_rounded(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, active):
     ts_prev = jnp.asarray(ts_prev, dtype=jnp.result_type(ts_prev, float))
     dtype = ts_prev.dtype
     ok = _valid_transition(path, tr, ts_prev=ts_prev, cfg=cfg) & active
@@ -746,22 +742,61 @@ def _screen_samples(cfg: StopTimeConfig, tr: Transition) -> jax.Array:
     return jnp.clip(peak + offsets, 0, K - 1)
 
 
-# The phases of the screened search's loop (:func:`_solve_screened`).
+# The phases of the screened search's loop (:func:`_solve_screened`), in their order.
 _SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON, _DONE = range(6)
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What the screened search of one lane holds fixed: grid (G,) its stop times (s, in
+    the solver's units); xs, ks (S, K) the screen's (T, sample) pairs of each of its S
+    passes; ts_prev () T_prev; tr, the lane's transition."""
+
+    grid: jax.Array
+    xs: jax.Array
+    ks: jax.Array
+    ts_prev: jax.Array
+    tr: Transition
+
+    @staticmethod
+    def create(cfg: StopTimeConfig, tr: Transition, ts_prev) -> _Plan:
+        """The screen's pairs: cfg.screen samples at every grid point below t_wc (and, in
+        ``samples`` mode, sample 0 once: the law's start, the same for every T), padded
+        to whole passes of K."""
+        G, P, K = cfg.grid, cfg.screen, cfg.samples
+        Tg = cfg.grid_points(ts_prev.dtype)
+        # t_wc is not screened: the search reaches it only when no lower point is
+        # feasible, and then its full margin is the one reported anyway.
+        xs, ks = jnp.repeat(Tg[:-1], P), jnp.tile(_screen_samples(cfg, tr), G - 1)
+        if cfg.mode == "samples":
+            xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
+        S = -(-xs.shape[0] // K)
+        xs = jnp.pad(xs, (0, S * K - xs.shape[0]), constant_values=Tg[0]).reshape(S, K)
+        ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
+        return _Plan(Tg, xs, ks, ts_prev, tr)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
 class _Search:
-    """The screened search of one lane: phase and it (iterations so far); r, the screen's
-    ratios; i, the grid point under test; found, j, m_j (the first feasible grid point
-    and its margin); m_last, the margin of the last infeasible point tested; m_a, the
-    bracket's infeasible end (or t_wc when none is feasible); m_prev, T_prev's margin
-    (+inf when not needed); newton, the bracket's refinement."""
+    """The screened search of one lane.
+
+    phase: () int, the phase of the next pass; it: () int, passes so far.
+    r: (S, K) the screen's torque ratios; open: (G,) bool, the grid points the screen
+      has not proved infeasible.
+    i: () int, the grid point the search tests next (G when none is left).
+    found, j, m_j: whether a grid point is feasible, the first one and its margin.
+    m_last: () the margin of the last infeasible point the search tested.
+    m_a: () the margin of the bracket's infeasible end g_(j-1) (of t_wc when none is
+      feasible). m_prev: () T_prev's margin (+inf when not needed).
+    newton: the refinement of the bracket (g_(j-1), g_j].
+    """
 
     phase: jax.Array
     it: jax.Array
     r: jax.Array
+    open: jax.Array
     i: jax.Array
     found: jax.Array
     j: jax.Array
@@ -770,6 +805,137 @@ class _Search:
     m_a: jax.Array
     m_prev: jax.Array
     newton: _Newton
+
+    @staticmethod
+    def create(cfg: StopTimeConfig, plan: _Plan, ok) -> _Search:
+        """The search before its first pass: screening where ``ok``, else done."""
+        G = cfg.grid
+        Tg = plan.grid
+        inf = jnp.asarray(jnp.inf, Tg.dtype)
+        z = jnp.zeros((), jnp.int32)
+        return _Search(
+            phase=jnp.where(ok, _SCREEN, _DONE).astype(jnp.int32),
+            it=z,
+            r=jnp.zeros(plan.xs.shape, Tg.dtype),
+            open=jnp.ones(G, bool),
+            i=jnp.asarray(G, jnp.int32),
+            found=jnp.zeros((), bool),
+            j=jnp.asarray(G - 1, jnp.int32),
+            m_j=inf,
+            m_last=inf,
+            m_a=inf,
+            m_prev=inf,
+            newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
+        )
+
+
+def _open_points(cfg: StopTimeConfig, plan: _Plan, r) -> jax.Array:
+    """(G,) bool: the grid points whose lower bound on the margin, from the screen's
+    ratios r (S, K) and the reversal condition, is <= 0."""
+    G, P = cfg.grid, cfg.screen
+    n = (G - 1) * P
+    lb = jnp.max(r.reshape(-1)[:n].reshape(G - 1, P), axis=1) - 1.0
+    lb = jnp.maximum(jnp.append(lb, -1.0), _reversal(plan.tr, plan.grid * plan.tr.scale))
+    if cfg.mode == "samples":
+        lb = jnp.maximum(lb, r.reshape(-1)[n] - 1.0)
+    return lb <= 0.0
+
+
+def _next_open(open_, i) -> jax.Array:
+    """() the first open grid point at or above i (G when none is)."""
+    idx = jnp.arange(open_.shape[0], dtype=jnp.int32)
+    return jnp.min(jnp.where(open_ & (idx >= i), idx, open_.shape[0]))
+
+
+def _needs(cfg: StopTimeConfig, plan: _Plan, c: _Search) -> jax.Array:
+    """(5,) bool: whether each phase after the screen still has work."""
+    G = cfg.grid
+    a = jnp.maximum(c.j - 1, 0)
+    neighbour = jnp.where(c.found, (c.j > 0) & ~c.open[a], ~c.open[G - 1])
+    prev = ~c.found | (plan.ts_prev < plan.grid[c.j])
+    newton = c.found & (c.j > 0) & ~c.newton.done & (cfg.newton_iters > 0)
+    return jnp.stack([c.i < G, neighbour, prev, newton, True])
+
+
+def _advance(cfg: StopTimeConfig, plan: _Plan, c: _Search, after: int) -> _Search:
+    """c moved to the first phase after ``after`` that has work; leaving a phase before
+    Newton (re)starts it from the chord through the bracket's ends, which are final by
+    the time Newton runs."""
+    if after < _NEWTON:
+        a = jnp.maximum(c.j - 1, 0)
+        start = _newton_start(cfg, plan.grid[a], plan.grid[c.j], c.m_a, c.m_j)
+        c = dataclasses.replace(c, newton=start)
+    todo = _needs(cfg, plan, c) & (jnp.arange(_SEARCH, _DONE + 1) > after)
+    return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
+
+
+def _screen(cfg: StopTimeConfig, plan: _Plan, c: _Search, r) -> _Search:
+    """One screen pass, r (K,) the ratios of its (T, sample) pairs; after the last pass
+    the search starts at the lowest open grid point."""
+    S = plan.xs.shape[0]
+    rs = c.r.at[jnp.minimum(c.it, S - 1)].set(r)
+    open_ = _open_points(cfg, plan, rs)
+    c = dataclasses.replace(c, it=c.it + 1, r=rs, open=open_, i=_next_open(open_, 0))
+    return select(c.it < S, c, _advance(cfg, plan, c, _SCREEN))
+
+
+def _search(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """Grid point c.i tested, m its margin: the first feasible one ends the search, an
+    infeasible one moves it to the next open point."""
+    feas = m <= 0.0
+    c = dataclasses.replace(
+        c,
+        it=c.it + 1,
+        i=jnp.where(feas, c.i, _next_open(c.open, c.i + 1)),
+        found=c.found | feas,
+        j=jnp.where(feas, c.i, c.j),
+        m_j=jnp.where(feas, m, c.m_j),
+        m_last=jnp.where(feas, c.m_last, m),
+    )
+    done = c.found | (c.i >= cfg.grid)
+    # The search's last tested point is g_(j-1) (or t_wc) when it was open.
+    c = dataclasses.replace(c, m_a=jnp.where(done, c.m_last, c.m_a))
+    return select(done, _advance(cfg, plan, c, _SEARCH), c)
+
+
+def _neighbour(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """m the margin of g_(j-1) (of t_wc when no grid point is feasible)."""
+    c = dataclasses.replace(c, it=c.it + 1, m_a=m)
+    return _advance(cfg, plan, c, _NEIGHBOUR)
+
+
+def _prev(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """m the margin of T_prev."""
+    c = dataclasses.replace(c, it=c.it + 1, m_prev=m)
+    return _advance(cfg, plan, c, _PREV)
+
+
+def _newton(cfg: StopTimeConfig, plan: _Plan, c: _Search, m, dm) -> _Search:
+    """One Newton step (:func:`_newton_step`), m and dm the margin and slope at c.newton.t;
+    done once converged or out of evaluations."""
+    c = dataclasses.replace(c, it=c.it + 1, newton=_newton_step(cfg, c.newton, m, dm))
+    stay = ~c.newton.done & (c.newton.n < cfg.newton_iters)
+    return select(stay, c, _advance(cfg, plan, c, _NEWTON))
+
+
+def _point(cfg: StopTimeConfig, plan: _Plan, c: _Search):
+    """What the next pass evaluates: (xb, kb) (K,) its (T, sample) pairs and x () the T
+    whose reversal condition and slope it takes (the screen's pairs, else K samples
+    at the phase's point)."""
+    G, K = cfg.grid, cfg.samples
+    Tg = plan.grid
+    a = jnp.maximum(c.j - 1, 0)
+    x = jnp.select(
+        [c.phase == _SEARCH, c.phase == _NEIGHBOUR, c.phase == _PREV, c.phase == _NEWTON],
+        [Tg[jnp.minimum(c.i, G - 1)], jnp.where(c.found, Tg[a], Tg[-1]), plan.ts_prev,
+         c.newton.t],
+        Tg[-1],
+    )
+    screening = c.phase == _SCREEN
+    s = jnp.minimum(c.it, plan.xs.shape[0] - 1)
+    xb = jnp.where(screening, plan.xs[s], x)
+    kb = jnp.where(screening, plan.ks[s], jnp.arange(K))
+    return xb, kb, x
 
 
 def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, ok):
@@ -787,130 +953,44 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     batch runs as many passes as its busiest lane needs (not the sum of each stage's
     slowest). Its phases, in order, each skipped where not needed:
 
-    * screen: cfg.screen samples at every grid point below t_wc (and, in ``samples``
-      mode, sample 0 once: the law's start, the same for every T), K pairs per pass
-      (2 passes with the defaults); with the reversal condition, a lower bound on every
-      grid point's margin: a positive one proves the point infeasible;
-    * search: the unscreened points in full, in increasing T, until the first feasible;
-    * neighbour: g_(j-1) in full, unless the search tested it (or t_wc when none is
-      feasible, the margin then reported);
-    * T_prev in full (when needed, above);
-    * Newton on (g_(j-1), g_j], as :func:`_refine`.
+    * :func:`_screen`: the screen's pairs (:meth:`_Plan.create`), K per pass (2 passes
+      with the defaults); with the reversal condition, a lower bound on every grid
+      point's margin: a positive one proves the point infeasible;
+    * :func:`_search`: the unscreened points in full, in increasing T, until the first
+      feasible;
+    * :func:`_neighbour`: g_(j-1) in full, unless the search tested it (or t_wc when none
+      is feasible, the margin then reported);
+    * :func:`_prev`: T_prev in full (when needed, above);
+    * :func:`_newton`: Newton on (g_(j-1), g_j], as :func:`_refine`.
 
     The result (ts, margin, feasible) is the reference path's; ``iters`` counts only the
     bracket refined here.
     """
-    G, P, K = cfg.grid, cfg.screen, cfg.samples
-    Tg = cfg.grid_points(ts_prev.dtype)
-    dtype = Tg.dtype
-    idx = jnp.arange(G, dtype=jnp.int32)
-    inf = jnp.asarray(jnp.inf, dtype)
+    plan = _Plan.create(cfg, tr, ts_prev)
+    Tg = plan.grid
 
-    # t_wc is not screened: the search reaches it only when no lower point is feasible,
-    # and then its full margin is the one reported anyway.
-    xs, ks = jnp.repeat(Tg[:-1], P), jnp.tile(_screen_samples(cfg, tr), G - 1)
-    if cfg.mode == "samples":
-        xs, ks = jnp.append(xs, Tg[0]), jnp.append(ks, 0)
-    S = -(-xs.shape[0] // K)  # screen passes
-    xs = jnp.pad(xs, (0, S * K - xs.shape[0]), constant_values=Tg[0]).reshape(S, K)
-    ks = jnp.pad(ks, (0, S * K - ks.shape[0])).reshape(S, K)
-
-    def open_points(r):
-        n = (G - 1) * P
-        lb = jnp.max(r.reshape(-1)[:n].reshape(G - 1, P), axis=1) - 1.0
-        lb = jnp.maximum(jnp.append(lb, -1.0), _reversal(tr, Tg * tr.scale))
-        if cfg.mode == "samples":
-            lb = jnp.maximum(lb, r.reshape(-1)[n] - 1.0)
-        return lb <= 0.0
-
-    def next_open(open_, i):
-        return jnp.min(jnp.where(open_ & (idx >= i), idx, G))
-
-    def needs(c: _Search, open_):
-        """(5,) whether each phase after the screen still has work."""
-        a = jnp.maximum(c.j - 1, 0)
-        neighbour = jnp.where(c.found, (c.j > 0) & ~open_[a], ~open_[G - 1])
-        prev = ~c.found | (ts_prev < Tg[c.j])
-        newton = c.found & (c.j > 0) & ~c.newton.done & (cfg.newton_iters > 0)
-        return jnp.stack([c.i < G, neighbour, prev, newton, True])
-
-    def advance(c: _Search, open_, after):
-        """c moved to the first phase after ``after`` that has work; Newton is started
-        (from the chord through the bracket's ends) on the way."""
-        a = jnp.maximum(c.j - 1, 0)
-        start = _newton_start(cfg, Tg[a], Tg[c.j], c.m_a, c.m_j)
-        c = dataclasses.replace(
-            c, newton=jax.tree.map(lambda s, n: jnp.where(c.phase < _NEWTON, s, n), start,
-                                   c.newton)
-        )
-        todo = needs(c, open_) & (jnp.arange(_SEARCH, _DONE + 1) > after)
-        return dataclasses.replace(c, phase=(_SEARCH + jnp.argmax(todo)).astype(jnp.int32))
-
-    def point(c: _Search):
-        a = jnp.maximum(c.j - 1, 0)
-        x = jnp.select(
-            [c.phase == _SEARCH, c.phase == _NEIGHBOUR, c.phase == _PREV, c.phase == _NEWTON],
-            [Tg[jnp.minimum(c.i, G - 1)], jnp.where(c.found, Tg[a], Tg[-1]), ts_prev,
-             c.newton.t],
-            Tg[-1],
-        )
-        screening = c.phase == _SCREEN
-        s = jnp.minimum(c.it, S - 1)
-        return (jnp.where(screening, xs[s], x), jnp.where(screening, ks[s], jnp.arange(K)), x)
-
-    def body(c: _Search):
-        xb, kb, x = point(c)
+    def body(c: _Search) -> _Search:
+        xb, kb, x = _point(cfg, plan, c)
         r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]),
                  (xb, kb))
         pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
         m = jnp.max(pieces)
         dm = _slope(cfg, model, path, tr, x, jnp.argmax(pieces))
-        ph = c.phase
-
-        # screen
-        rs = jnp.where(ph == _SCREEN, c.r.at[jnp.minimum(c.it, S - 1)].set(r), c.r)
-        open_ = open_points(rs)
-        # search
-        feas = (ph == _SEARCH) & (m <= 0.0)
-        tested = (ph == _SEARCH) & ~feas
-        i = jnp.where(ph == _SCREEN, next_open(open_, 0),
-                      jnp.where(tested, next_open(open_, c.i + 1), c.i))
-        c = dataclasses.replace(
-            c,
-            it=c.it + 1,
-            r=rs,
-            i=i,
-            found=c.found | feas,
-            j=jnp.where(feas, c.i, c.j),
-            m_j=jnp.where(feas, m, c.m_j),
-            m_last=jnp.where(tested, m, c.m_last),
-            m_a=jnp.where(ph == _NEIGHBOUR, m, c.m_a),
-            m_prev=jnp.where(ph == _PREV, m, c.m_prev),
-            newton=jax.tree.map(
-                lambda a, b: jnp.where(ph == _NEWTON, a, b),
-                _newton_step(cfg, c.newton, m, dm), c.newton,
-            ),
+        # Every phase's update is cheap next to the pass's torques, which all share; a
+        # vmapped batch would compute every branch of a switch anyway.
+        updates = (
+            _screen(cfg, plan, c, r),
+            _search(cfg, plan, c, m),
+            _neighbour(cfg, plan, c, m),
+            _prev(cfg, plan, c, m),
+            _newton(cfg, plan, c, m, dm),
         )
-        # The search's last tested point is g_(j-1) (or t_wc) when it was open.
-        done_search = (ph == _SEARCH) & (c.found | (c.i >= G))
-        c = dataclasses.replace(c, m_a=jnp.where(done_search, c.m_last, c.m_a))
-        stay = jnp.select(
-            [ph == _SCREEN, ph == _SEARCH, ph == _NEWTON, ph == _DONE],
-            [c.it < S, ~done_search, ~c.newton.done & (c.newton.n < cfg.newton_iters), True],
-            False,
-        )
-        moved = advance(c, open_, ph)
-        return jax.tree.map(lambda a, b: jnp.where(stay, a, b), c, moved)
+        out = c  # _DONE
+        for phase, new in zip((_SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON), updates, strict=True):
+            out = select(c.phase == phase, new, out)
+        return out
 
-    z = jnp.zeros((), jnp.int32)
-    f = jnp.zeros((), bool)
-    init = _Search(
-        phase=jnp.where(ok, _SCREEN, _DONE).astype(jnp.int32), it=z,
-        r=jnp.zeros((S, K), dtype), i=jnp.asarray(G, jnp.int32), found=f,
-        j=jnp.asarray(G - 1, jnp.int32), m_j=inf, m_last=inf, m_a=inf, m_prev=inf,
-        newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
-    )
-    c = jax.lax.while_loop(lambda c: c.phase != _DONE, body, init)
+    c = jax.lax.while_loop(lambda c: c.phase != _DONE, body, _Search.create(cfg, plan, ok))
 
     found = c.found & ok
     j = c.j
@@ -969,7 +1049,7 @@ def restart_time(
     _check_model(model)
     tr = restart_transition(gamma0, t_n, t_ramp_min, cfg)
     _raise_if_invalid("restart_time", path, tr.state)
-    if _concrete(t_n, t_ramp_min):
+    if concrete(t_n, t_ramp_min):
         for name, v in (("t_n", t_n), ("t_ramp_min", t_ramp_min)):
             if not (np.isfinite(float(v)) and float(v) > 0):
                 raise ValueError(f"restart_time: {name} = {float(v)!r} s; need a finite value > 0")

@@ -30,6 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
+from rssm_jax._util import concrete
+from rssm_jax._util import static as _static
 from rssm_jax.interval import Interval
 
 __all__ = [
@@ -38,6 +40,7 @@ __all__ = [
     "TaskConfig",
     "TaskDraw",
     "PANDA_READY",
+    "P1_MAX",
     "make_path",
     "path_eval",
     "joint_state",
@@ -57,15 +60,6 @@ PANDA_READY = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
 # Absolute slack (on values of magnitude <= ~10) added to the polynomial enclosures below:
 # a few dozen flops on arguments in [0, 1] with coefficient sums <= 60 err by < 1e-13.
 _POLY_SLACK = 1e-12
-
-
-def _static(**kw):
-    return dataclasses.field(metadata=dict(static=True), **kw)
-
-
-def _is_concrete(*xs) -> bool:
-    leaves = jax.tree_util.tree_leaves(xs)
-    return not any(isinstance(x, jax.core.Tracer) for x in leaves)
 
 
 # --------------------------------------------------------------------------------------
@@ -111,7 +105,7 @@ def make_path(waypoints, segment_time=2.0) -> Path:
         raise ValueError(f"make_path: waypoints must be (W + 1, n) with W >= 1, got {w.shape}")
     if st.shape != ():
         raise ValueError(f"make_path: segment_time must be a scalar, got shape {st.shape}")
-    if _is_concrete(w, st):
+    if concrete(w, st):
         if not bool(jnp.all(jnp.isfinite(w))):
             raise ValueError("make_path: waypoints must be finite")
         if not (bool(jnp.isfinite(st)) and float(st) > 0):
@@ -133,9 +127,10 @@ def _p2(u):
     return 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
 
 
-_P1_MAX = 1.875  # p'(1/2)
+# The largest |p'| of the quintic smoothstep p(u) = 10u³ − 15u⁴ + 6u⁵: p'(u) = 30 u² (1 − u)²,
+# at u = 1/2 (a path's segments; the human's turns, rssm_jax.human).
+P1_MAX = 1.875
 _P2_CRIT = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)  # roots of p'''
-_P2_EXT = 10.0 / np.sqrt(3.0)  # |p''| at those roots
 
 
 def path_eval(path: Path, gamma):
@@ -488,7 +483,7 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     u = jax.random.uniform(key, (cfg.candidates, W, n), dtype=dtype)
     cand = lo + u * (hi - lo)
     full = jnp.concatenate([jnp.broadcast_to(ready, (cfg.candidates, 1, n)), cand], axis=1)
-    peak = jnp.abs(jnp.diff(full, axis=1)) * (_P1_MAX / cfg.segment_time)
+    peak = jnp.abs(jnp.diff(full, axis=1)) * (P1_MAX / cfg.segment_time)
     vel_ok = jnp.all(peak <= cfg.velocity_scale * robot.qd_max, axis=(1, 2))
     M = min(cfg.torque_candidates, cfg.candidates)
     idx = jnp.nonzero(vel_ok, size=M, fill_value=0)[0]
@@ -517,8 +512,8 @@ def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Pa
     check is possible: use :func:`sample_task` and its ``valid`` flag there.
     """
     cfg = TaskConfig() if cfg is None else cfg
-    concrete = _is_concrete(key, robot, box)
-    if concrete:
+    eager = concrete(key, robot, box)
+    if eager:
         ready = np.asarray(_ready_pose(robot, cfg))
         box_lo, box_hi = (np.asarray(x) for x in _joint_box(robot, cfg))
         lo = box_lo + cfg.limit_margin
@@ -535,7 +530,7 @@ def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Pa
                 f"{np.nonzero(bad)[0].tolist()}"
             )
     draw = _sample_task_jit(key, robot, box, cfg)
-    if concrete and not bool(draw.valid):
+    if eager and not bool(draw.valid):
         raise ValueError(
             f"random_task: none of {cfg.candidates} candidates (torque-tested: "
             f"{cfg.torque_candidates}) met the velocity and torque limits; raise "
