@@ -57,7 +57,9 @@ def main(argv=None) -> int:
                    help="the study's results folder to check against (default results/<name>)")
     p.add_argument("--every", type=int, default=None, help="checks per frame (default: "
                    "at most 300 frames)")
-    p.add_argument("--fps", type=int, default=20)
+    p.add_argument("--fps", type=int, default=10)
+    p.add_argument("--view3d", action="store_true", help="add a 3-D view rendered by "
+                   "MuJoCo (needs MUJOCO_GL=egl or osmesa)")
     args = ap.parse_args(argv)
 
     # Validate before jax starts: a bad config fails in a second and writes nothing.
@@ -166,7 +168,8 @@ def _show(cfg, args) -> int:
     npz = trace.save(base + ".npz")
     title = f"{cfg.name}: run {args.run}, payload ≤ {args.bound:g} kg"
     try:
-        animate_run(trace.arrays, out, every=args.every, fps=args.fps, title=title)
+        animate_run(trace.arrays, out, every=args.every, fps=args.fps, title=title,
+                    robot=trace.robot if args.view3d else None)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -65,7 +65,7 @@ def _inertia_attr(I):
     return {"fullinertia": _fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}
 
 
-def to_mjcf(robot: RobotModel, timestep: float = 0.001) -> str:
+def to_mjcf(robot: RobotModel, timestep: float = 0.001, link_radius: float | None = None) -> str:
     """An MJCF model of ``robot`` that MuJoCo compiles, for the MJX plant and the oracles.
 
     Bodies ``link1..linkN`` nest along the chain with hinge joints ``joint1..`` about their
@@ -73,7 +73,8 @@ def to_mjcf(robot: RobotModel, timestep: float = 0.001) -> str:
     (= fc); one torque motor per joint limited to ±tau_max; a body ``payload`` on the
     flange; sites ``flange`` and ``tool``. The velocity limits travel in the custom
     numeric ``rssm_qd_max``, so ``from_mjcf(to_mjcf(r))`` gives back ``r``. Contacts are
-    disabled.
+    disabled. ``link_radius`` (m) adds a massless, contact-free capsule per link from its
+    joint origin to the next one (the last to the tool point), for rendering.
     """
     r = jax.tree.map(np.asarray, robot)
     n = r.mass.shape[0]
@@ -112,6 +113,15 @@ def to_mjcf(robot: RobotModel, timestep: float = 0.001) -> str:
             mass=repr(float(r.mass[i])),
             **_inertia_attr(r.inertia[i]),
         )
+        if link_radius is not None:
+            end = r.pos[i + 1] if i + 1 < n else r.flange_pos + r.flange_rot @ r.tool_pos
+            shape = (
+                dict(type="capsule", fromto=_fmt([0.0, 0.0, 0.0, *end]))
+                if np.linalg.norm(end) > 1e-9
+                else dict(type="sphere")
+            )
+            ET.SubElement(body, "geom", **shape, size=repr(float(link_radius)), contype="0",
+                          conaffinity="0", rgba="0.85 0.85 0.9 1")
         parent = body
     flange = ET.SubElement(
         parent,

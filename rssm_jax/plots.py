@@ -171,6 +171,58 @@ def fig2_stop_laws(path, state0, T, t_n: float, stem: str, joint: int = 0) -> li
 
 
 # Supervisor modes (rssm_jax.supervisor), repeated here so plotting imports no jax.
+def render_3d(robot, trace: dict, frames, size=(360, 480)) -> np.ndarray:
+    """(F, H, W, 3) uint8 images of the robot at the trace's checks ``frames``: MuJoCo's
+    renderer on :func:`~rssm_jax.io.to_mjcf` with a capsule per link (radius r_v), the
+    safety zones as translucent capsules of radius r_SZ,k and the human's capsules. Needs
+    an OpenGL context (``MUJOCO_GL=egl`` on a GPU machine, ``osmesa`` on a CPU); raises
+    ValueError saying so where there is none."""
+    import mujoco
+
+    from rssm_jax.io import to_mjcf
+
+    m = mujoco.MjModel.from_xml_string(to_mjcf(robot, link_radius=float(trace["r_v"].min())))
+    m.vis.global_.offheight, m.vis.global_.offwidth = size
+    d = mujoco.MjData(m)
+    try:
+        renderer = mujoco.Renderer(m, *size)
+    except Exception as e:  # no display, no EGL/OSMesa: MuJoCo's GL errors vary
+        raise ValueError(
+            "the 3-D view needs an OpenGL context: set MUJOCO_GL=egl (GPU machines) or "
+            f"MUJOCO_GL=osmesa (Debian: apt install libosmesa6); MuJoCo said: {e}"
+        ) from None
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = (0.3, 0.0, 0.2)
+    cam.distance, cam.azimuth, cam.elevation = 2.6, 210.0, -20.0
+
+    def capsule(scene, a, b, r, rgba):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                            np.eye(3).ravel(), np.asarray(rgba, np.float32))
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, float(r), a, b)
+        scene.ngeom += 1
+
+    images = []
+    try:
+        for f in frames:
+            d.qpos[:] = trace["q"][f]
+            mujoco.mj_kinematics(m, d)
+            renderer.update_scene(d, camera=cam)
+            for h in range(trace["human_a"].shape[1]):
+                capsule(renderer.scene, trace["human_a"][f, h], trace["human_b"][f, h],
+                        trace["human_r"][h], (0.58, 0.4, 0.74, 0.8))
+            for k in range(trace["zone_a"].shape[1]):
+                rgb = matplotlib.colors.to_rgb(f"C{k}")
+                capsule(renderer.scene, trace["zone_a"][f, k], trace["zone_b"][f, k],
+                        trace["radii"][f, k], (*rgb, 0.18))
+            images.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    return np.stack(images)
+
+
 _MODE_NAMES = ("MOVING", "STOPPING", "STOPPED", "RESTARTING", "DONE")
 _STOPPING, _STOPPED = 1, 2
 _STOP_SHADES = ((_STOPPING, "0.72"), (_STOPPED, "0.88"))
@@ -433,7 +485,7 @@ def _view(ax, a, b, radii, r_v, ha, hb, hr, dims, labels):
 
 
 def animate_run(trace: dict, out: str, every: int | None = None, fps: int = 10,
-                title: str = "") -> str:
+                title: str = "", robot=None) -> str:
     """An animation of one replayed run (arrays of :class:`rssm_jax.replay.Trace`):
     top (x-y) and side (x-z) views of the robot's zone capsules (filled, radius r_v),
     their safety-zone outlines (dashed, r_SZ,k) and the human's capsules, the supervisor
@@ -442,7 +494,8 @@ def animate_run(trace: dict, out: str, every: int | None = None, fps: int = 10,
     (shaded; both the largest over each check period). ``every`` checks per frame
     (default: a frame per 0.1 simulated s, at most 300 frames; at 10 fps, real time). A
     ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg (matplotlib's writers).
-    Returns ``out``.
+    With the nominal ``robot`` a third view renders it in 3-D (:func:`render_3d`, which
+    needs an OpenGL context). Returns ``out``.
     """
     from matplotlib import animation
 
@@ -466,10 +519,18 @@ def animate_run(trace: dict, out: str, every: int | None = None, fps: int = 10,
     pad = max(float(np.max(radii)), float(np.max(hr))) + 0.05
     lo, hi = pts.min(0) - pad, pts.max(0) + pad
 
-    fig = plt.figure(figsize=(12, 8.5))
-    grid = fig.add_gridspec(3, 4, height_ratios=(2.2, 1, 1))
-    top, side = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:])
-    series = [fig.add_subplot(grid[1 + i // 2, 2 * (i % 2) : 2 * (i % 2) + 2]) for i in range(4)]
+    images = None if robot is None else render_3d(robot, trace, frames)
+    fig = plt.figure(figsize=(12 if images is None else 15, 8.5))
+    cols = 4 if images is None else 6
+    grid = fig.add_gridspec(3, cols, height_ratios=(2.2, 1, 1))
+    top, side = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:4])
+    view = None
+    if images is not None:
+        view = fig.add_subplot(grid[0, 4:])
+        view.set_axis_off()
+        shown = view.imshow(images[0])
+    w = cols // 2
+    series = [fig.add_subplot(grid[1 + i // 2, w * (i % 2) : w * (i % 2) + w]) for i in range(4)]
     s_gd, s_ts, s_cl, s_tau = series
     s_gd.plot(t, trace["gamma_dot"], color="k", lw=1)
     s_gd.set(ylabel=r"$\dot\gamma$ [1/s]")
@@ -495,6 +556,9 @@ def animate_run(trace: dict, out: str, every: int | None = None, fps: int = 10,
     fig.tight_layout(rect=(0, 0, 1, 0.95))
 
     def draw(f):
+        if view is not None:
+            shown.set_data(images[int(np.searchsorted(frames, f))])
+            view.set_title("3-D view")
         _view(top, za[f], zb[f], radii[f], r_v, ha[f], hb[f], hr, [0, 1], "xy")
         top.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), title="top view")
         top.legend(fontsize=7, loc="upper left")
