@@ -13,9 +13,12 @@ length below, from the arm's outer dimensions), and armature and friction are ze
 Stop times computed from this model inherit that approximation.
 
 The URDF uses the modified-DH placement (joint i's origin Tx(a_{i-1}) Rx(α_{i-1})
-Tz(d_i), the same chain since Tz(d_i) commutes with Rz(θ_i)), so each joint frame sits on
-its axis at the height or offset where the arm turns; the link ``flange`` is the tool
-flange (the DH frame 6) and ``tool0`` a tool point 0.10 m beyond it.
+Tz(d_i), the same chain since Tz(d_i) commutes with Rz(θ_i)), each joint origin then
+moved along its own axis by ``SHIFT`` (which changes no dynamics) to where the arm's
+links are: the shoulder's 0.138 m and the elbow's 0.131 m lateral offsets that DH folds
+into d4, so the zones' segments between joint origins follow the upper arm and the
+wrist. The link ``flange`` is the tool flange (the DH frame 6) and ``tool0`` a tool
+point 0.10 m beyond it.
 
 Run: ``python robots/ur5e.py`` (writes the file next to this script).
 """
@@ -59,6 +62,10 @@ NAMES = [
     "wrist_3_joint",
 ]
 TOOL = 0.10
+# Each joint origin's offset along its own axis from the DH placement (m): the upper arm
+# 0.138 m out (shoulder offset), the elbow on the upper arm's line, wrist 1 on the
+# forearm's (0.138 - 0.131 m), wrists 2 and 3 where their axes meet the previous ones.
+SHIFT = [0.0, 0.138, 0.138, 0.007 - D[3], -D[4], -D[5]]
 
 
 def _rotx(a):
@@ -84,7 +91,7 @@ def urdf() -> str:
         # Link i+1's frame is DH frame i rotated back by Rx(α_i) and shifted by -a_i:
         # DH frame i = link frame · Tx(a_i) Rx(α_i).
         R = _rotx(ALPHA[i])
-        c = np.array([A[i], 0.0, 0.0]) + R @ np.asarray(COM_DH[i])
+        c = np.array([A[i], 0.0, -SHIFT[i]]) + R @ np.asarray(COM_DH[i])
         I = R @ _cylinder(MASS[i], *CYLINDER[i]) @ R.T
         name = f"link{i + 1}"
         links.append(
@@ -95,10 +102,12 @@ def urdf() -> str:
             "  </link>"
         )
         a_prev, al_prev = (A[i - 1], ALPHA[i - 1]) if i else (0.0, 0.0)
+        back = SHIFT[i - 1] if i else 0.0  # undo the parent's shift, then make this one
+        d = D[i] + SHIFT[i]
         joints.append(
             f'  <joint name="{NAMES[i]}" type="revolute">\n'
             f'    <parent link="{parent}"/><child link="{name}"/>\n'
-            f'    <origin xyz="{_fmt([a_prev, -np.sin(al_prev) * D[i], np.cos(al_prev) * D[i]])}" '
+            f'    <origin xyz="{_fmt([a_prev, -np.sin(al_prev) * d, np.cos(al_prev) * d - back])}" '
             f'rpy="{_fmt([al_prev, 0.0, 0.0])}"/>\n'
             '    <axis xyz="0 0 1"/>\n'
             f'    <limit lower="{-Q_LIM[i]:.10g}" upper="{Q_LIM[i]:.10g}" '
@@ -110,7 +119,7 @@ def urdf() -> str:
     joints.append(
         '  <joint name="flange_joint" type="fixed">\n'
         f'    <parent link="{parent}"/><child link="flange"/>\n'
-        f'    <origin xyz="{_fmt([A[5], 0.0, 0.0])}" rpy="{_fmt([ALPHA[5], 0.0, 0.0])}"/>\n'
+        f'    <origin xyz="{_fmt([A[5], 0.0, -SHIFT[5]])}" rpy="{_fmt([ALPHA[5], 0.0, 0.0])}"/>\n'
         "  </joint>"
     )
     joints.append(

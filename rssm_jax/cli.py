@@ -95,7 +95,9 @@ def main(argv=None) -> int:
     from rssm_jax.study import run_robustness, run_study
 
     try:  # combinations of keys that each pass alone (v_h below the human's speed, ...)
-        cfg.sim()
+        robot = cfg.robot()
+        cfg.sim(robot)
+        cfg.task(robot)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -164,8 +166,7 @@ def _show(cfg, args) -> int:
                 print(f"matches its row of {runs_csv} ({len(row)} columns)")
     else:
         print(f"no {runs_csv}: nothing to check against")
-    base = out[: -len(".gif")]
-    npz = trace.save(base + ".npz")
+    npz = trace.save(os.path.splitext(out)[0] + ".npz")
     title = f"{cfg.name}: run {args.run}, payload ≤ {args.bound:g} kg"
     try:
         animate_run(trace.arrays, out, every=args.every, fps=args.fps, title=title,

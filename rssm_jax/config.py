@@ -267,8 +267,9 @@ class StudyConfig:
         content (the provenance's config hash)."""
         blob = json.dumps(self.values, sort_keys=True).encode()
         if self.model_path is not None:
-            with open(self.model_path, "rb") as fh:
-                blob += hashlib.sha256(fh.read()).hexdigest().encode()
+            for path in _model_files(self.model_path):
+                with open(path, "rb") as fh:
+                    blob += hashlib.sha256(fh.read()).hexdigest().encode()
         return hashlib.sha256(blob).hexdigest()
 
     @property
@@ -356,6 +357,17 @@ class StudyConfig:
         if t["q_lo"] or t["q_hi"] or t["range_fraction"] != 1.0:
             mid, half = 0.5 * (box_lo + box_hi), 0.5 * (box_hi - box_lo) * t["range_fraction"]
             joint_box = (tuple((mid - half).tolist()), tuple((mid + half).tolist()))
+        margin = t["limit_margin"]
+        lo_m, hi_m = (np.asarray(x) for x in (joint_box or (lo, hi)))
+        if np.any(lo_m + margin >= hi_m - margin):
+            bad = np.flatnonzero(lo_m + margin >= hi_m - margin).tolist()
+            raise ConfigError(
+                f"task.limit_margin: {margin} rad leaves no room to draw waypoints at joints "
+                f"{bad} (task.q_lo, task.q_hi, task.range_fraction and the joint ranges)"
+            )
+        if ready is not None and (np.any(np.asarray(ready) < lo) or np.any(np.asarray(ready) > hi)):
+            bad = np.flatnonzero((np.asarray(ready) < lo) | (np.asarray(ready) > hi)).tolist()
+            raise ConfigError(f"robot.ready: outside the joint ranges at joints {bad}")
         try:
             return TaskConfig(
                 n_waypoints=t["waypoints"],
@@ -468,6 +480,25 @@ class StudyConfig:
         except ValueError as e:
             raise ConfigError(f"robot.zones: {e}") from None
         return sim
+
+
+def _model_files(path: str) -> list[str]:
+    """The model file and, for MJCF, every file its ``<include>`` elements bring in."""
+    import xml.etree.ElementTree as ET
+
+    files, todo = [], [path]
+    while todo:
+        p = todo.pop()
+        if p in files or not os.path.isfile(p):
+            continue
+        files.append(p)
+        try:
+            root = ET.parse(p).getroot()
+        except ET.ParseError:
+            continue  # MuJoCo's own message comes when the model is built
+        here = os.path.dirname(p)
+        todo += [os.path.join(here, el.get("file", "")) for el in root.iter("include")]
+    return files
 
 
 def parse_config(raw: dict, root: str = ".") -> StudyConfig:

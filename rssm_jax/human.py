@@ -331,7 +331,8 @@ def _validate(cfg: HumanConfig) -> None:
         _fail(
             "origin",
             cfg.origin,
-            f"the human's path runs through the robot base (base_radius = {cfg.base_radius} m)",
+            f"the human's path runs through the robot base (a cylinder of radius "
+            f"{cfg.base_radius} m: robot.base_radius)",
         )
     if cfg.speed > 0:
         if cfg.speed**2 / cfg.accel > cfg.path_length:
@@ -385,7 +386,8 @@ def _check_base(cfg: HumanConfig) -> None:
         ti, k = np.unravel_index(np.argmin(gap), gap.shape)
         raise ValueError(
             f"HumanConfig: the {CAPSULE_NAMES[k]} capsule enters the robot base (a cylinder "
-            f"of base_radius = {cfg.base_radius} m up to base_height = {cfg.base_height} m) "
+            f"of radius {cfg.base_radius} m, robot.base_radius, up to its first joint at "
+            f"{cfg.base_height} m) "
             f"at t = {times[ti]:.3f} s of the cycle; move the path out (origin = "
             f"{cfg.origin} m) or change the posture (shoulder, upper_arm_dir, forearm_dir, "
             "upper_arm_length, forearm_length, radii)"

@@ -23,8 +23,11 @@ What is read, per chain joint:
 * ``armature`` (rotor inertia, τ += armature q̈), ``damping`` as viscous friction
   ``fv`` and ``frictionloss`` as Coulomb friction ``fc``.
 
-The base is fixed where the model places it at ``qpos0``: bodies above the chain (a
-floating base's free joint included) do not move and do not enter the dynamics.
+The base frame is the frame of the body the chain is mounted on (the first chain joint's
+parent), fixed where the model places it at ``qpos0``; gravity, the zones' ``base`` point
+and the human's line are in it. Bodies above the chain (a floating base's free joint
+included) do not move and do not enter the dynamics. The payload body, the flange and
+the tool must move with the chain's last link.
 """
 
 from __future__ import annotations
@@ -259,6 +262,15 @@ def _frame_body(m, name: str, who: str) -> int:
     raise ValueError(f"{who}: no site or body named {name!r}")
 
 
+def _frame(m, d, name: str):
+    """World rotation (3, 3) and origin (3,) of the site ``name``, else of the body."""
+    sid = _id(m, "SITE", name)
+    if sid >= 0:
+        return d.site_xmat[sid].reshape(3, 3), d.site_xpos[sid].copy()
+    bid = _id(m, "BODY", name)
+    return d.xmat[bid].reshape(3, 3), d.xpos[bid].copy()
+
+
 def _chain(m, joints, tool_site, who: str) -> list[int]:
     """The chain's joint ids, base to tip: ``joints`` by name, else every hinge on the
     path to ``tool_site``, else every joint of the model (which must then all qualify)."""
@@ -310,6 +322,17 @@ def _chain(m, joints, tool_site, who: str) -> list[int]:
                         f"{who}: joint {_name(m, 'JOINT', j)!r} moves part of the chain but "
                         "is not in it"
                     )
+    if tool_site:  # nothing between the last chain joint and the tool may move either
+        path = _ancestors(m, _frame_body(m, tool_site, who))
+        if bodies[-1] not in path:
+            raise ValueError(f"{who}: {tool_site!r} is not below the chain's last joint")
+        for b in path[path.index(bodies[-1]) :]:
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                if j not in ids:
+                    raise ValueError(
+                        f"{who}: joint {_name(m, 'JOINT', j)!r} moves {tool_site!r} but is "
+                        "not in the chain"
+                    )
     return ids
 
 
@@ -343,10 +366,10 @@ def _validate(m, ids, link, who: str) -> None:
             hit = bool(objs & set(ids))
         elif m.eq_type[e] == mj.mjtEq.mjEQ_TENDON:
             hit = False  # a tendon on the chain is refused below
-        else:  # connect, weld, flex: bodies or sites
+        else:  # connect, weld: bodies or sites; inside one rigid link they change nothing
             if m.eq_objtype[e] == mj.mjtObj.mjOBJ_SITE:
                 objs = {int(m.site_bodyid[s]) for s in objs if s >= 0}
-            hit = bool(objs & moving)
+            hit = bool(objs & moving) and len({int(link[b]) for b in objs}) > 1
         if hit:
             raise ValueError(
                 f"{who}: equality constraint {_name(m, 'EQUALITY', e)!r} acts on the chain "
@@ -366,13 +389,19 @@ def _mj():
     return mujoco
 
 
+def _reach(r) -> float:
+    """The torque reachable in both directions of a range (lo, hi): min(|lo|, |hi|), as
+    the stop-time problem bounds |τ| by one limit per joint."""
+    return float(min(abs(r[0]), abs(r[1])))
+
+
 def _torque_limits(m, ids, names, who: str) -> np.ndarray:
     """(n,) N m from ``actuatorfrcrange`` or the actuators' ``forcerange`` (module doc)."""
     mj = _mj()
     lim = np.full(len(ids), np.inf)
     for k, j in enumerate(ids):
         if m.jnt_actfrclimited[j]:
-            lim[k] = np.max(np.abs(m.jnt_actfrcrange[j]))
+            lim[k] = _reach(m.jnt_actfrcrange[j])
         acts = [
             a
             for a in range(m.nu)
@@ -386,13 +415,13 @@ def _torque_limits(m, ids, names, who: str) -> np.ndarray:
                 and m.actuator_biastype[a] == mj.mjtBias.mjBIAS_NONE
                 and m.actuator_dyntype[a] == mj.mjtDyn.mjDYN_NONE
             )
+            b = np.inf
             if m.actuator_forcelimited[a]:
-                bounds.append(gear * np.max(np.abs(m.actuator_forcerange[a])))
-            elif direct and m.actuator_ctrllimited[a]:
+                b = gear * _reach(m.actuator_forcerange[a])
+            if direct and m.actuator_ctrllimited[a]:
                 gain = abs(m.actuator_gainprm[a, 0])
-                bounds.append(gear * gain * np.max(np.abs(m.actuator_ctrlrange[a])))
-            else:
-                bounds.append(np.inf)
+                b = min(b, gear * gain * _reach(m.actuator_ctrlrange[a]))
+            bounds.append(b)
         if acts:
             lim[k] = min(lim[k], sum(bounds))
     missing = [names[k] for k in range(len(ids)) if not np.isfinite(lim[k])]
@@ -438,20 +467,24 @@ def _frame_with_z(axis, R_body):
 
 
 def _joint_frames(d, m, ids):
-    """World rotations and origins of the joint frames at q = 0 (hinge anchor, z along
-    the axis), and each in its predecessor (the first in the world)."""
+    """The base frame (the frame of the body the chain is mounted on) and the joint frames
+    at q = 0 (hinge anchor, z along the axis), all in the base frame, and each joint
+    frame in its predecessor (the first in the base frame)."""
+    mount = int(m.body_parentid[m.jnt_bodyid[ids[0]]])
+    B_R, B_p = d.xmat[mount].reshape(3, 3).copy(), d.xpos[mount].copy()
     W_R, W_p = [], []
     for j in ids:
-        axis = d.xaxis[j] / np.linalg.norm(d.xaxis[j])
-        W_R.append(_frame_with_z(axis, d.xmat[m.jnt_bodyid[j]].reshape(3, 3)))
-        W_p.append(d.xanchor[j].copy())
+        axis = B_R.T @ d.xaxis[j]
+        axis = axis / np.linalg.norm(axis)
+        W_R.append(_frame_with_z(axis, B_R.T @ d.xmat[m.jnt_bodyid[j]].reshape(3, 3)))
+        W_p.append(B_R.T @ (d.xanchor[j] - B_p))
     rot, pos = [], []
     prev_R, prev_p = np.eye(3), np.zeros(3)
     for R, p in zip(W_R, W_p, strict=True):
         rot.append(prev_R.T @ R)
         pos.append(prev_R.T @ (p - prev_p))
         prev_R, prev_p = R, p
-    return W_R, W_p, np.stack(rot), np.stack(pos)
+    return (B_R, B_p), W_R, W_p, np.stack(rot), np.stack(pos)
 
 
 def _link_inertias(m, d, link, W_R, W_p, payload_id):
@@ -488,21 +521,37 @@ def _from_model(m, who, joints, tool_site, tau_max, qd_max, velocity, payload_bo
             raise ValueError(f"{who}: {key} has {np.size(v)} values for the {n} joints {names}")
     d = mj.MjData(m)
     mj.mj_kinematics(m, d)  # at qpos0: the chain's rest pose defines q = 0
-    W_R, W_p, rot, pos = _joint_frames(d, m, ids)
+    (B_R, B_p), W_R, W_p, rot, pos = _joint_frames(d, m, ids)
+    # Every world-frame quantity below goes into the base frame first.
+    d.xipos[:] = (d.xipos - B_p) @ B_R
+    d.ximat[:] = np.einsum("ji,bjk->bik", B_R, d.ximat.reshape(-1, 3, 3)).reshape(-1, 9)
+    d.site_xpos[:] = (d.site_xpos - B_p) @ B_R
+    d.site_xmat[:] = np.einsum("ji,bjk->bik", B_R, d.site_xmat.reshape(-1, 3, 3)).reshape(-1, 9)
+    d.xpos[:] = (d.xpos - B_p) @ B_R
+    d.xmat[:] = np.einsum("ji,bjk->bik", B_R, d.xmat.reshape(-1, 3, 3)).reshape(-1, 9)
     payload_id = _id(m, "BODY", payload_body) if payload_body else -1
     mass, com, inertia, payload = _link_inertias(m, d, link, W_R, W_p, payload_id)
     R_last, p_last = W_R[-1], W_p[-1]
+
+    def on_last_link(name, body):
+        if link[body] != n - 1:
+            raise ValueError(
+                f"{who}: {name!r} must move with the chain's last link ({names[-1]!r}), but "
+                f"it is on body {_name(m, 'BODY', body)!r}"
+            )
+
+    if payload_id >= 0:
+        on_last_link(payload_body, payload_id)
     fR, fp = np.eye(3), np.zeros(3)
-    sid = _id(m, "SITE", flange_site) if flange_site else -1
-    if sid >= 0:
-        fR = R_last.T @ d.site_xmat[sid].reshape(3, 3)
-        fp = R_last.T @ (d.site_xpos[sid] - p_last)
+    if flange_site and (_id(m, "SITE", flange_site) >= 0 or _id(m, "BODY", flange_site) >= 0):
+        R, x = _frame(m, d, flange_site)
+        on_last_link(flange_site, _frame_body(m, flange_site, who))
+        fR, fp = R_last.T @ R, R_last.T @ (x - p_last)
     tool_pos = np.zeros(3)
     tool = tool_site or ("tool" if _id(m, "SITE", "tool") >= 0 else None)
     if tool:
-        tid = _id(m, "SITE", tool)
-        x = d.site_xpos[tid] if tid >= 0 else d.xpos[_frame_body(m, tool, who)]
-        tool_pos = fR.T @ (R_last.T @ (x - p_last) - fp)
+        on_last_link(tool, _frame_body(m, tool, who))
+        tool_pos = fR.T @ (R_last.T @ (_frame(m, d, tool)[1] - p_last) - fp)
     if payload is not None:  # payload CoM and inertia from the last joint frame to the flange
         pm, pc, pI = payload
         payload = (pm, fR.T @ (pc - fp), fR.T @ pI @ fR)
@@ -527,7 +576,7 @@ def _from_model(m, who, joints, tool_site, tau_max, qd_max, velocity, payload_bo
             flange_rot=fR,
             flange_pos=fp,
             tool_pos=tool_pos,
-            gravity=np.array(m.opt.gravity),
+            gravity=B_R.T @ np.array(m.opt.gravity),
             armature=dof("dof_armature"),
             payload=payload,
             name=model_name or "robot",

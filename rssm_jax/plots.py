@@ -19,6 +19,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = [
     "animate_run",
+    "render_3d",
     "fig5_boxplots",
     "fig6_boxplots",
     "fig2_stop_laws",
@@ -40,10 +41,15 @@ def _save(fig, stem: str) -> list[str]:
     return out
 
 
+def _index(column: str) -> int:
+    """The number ending a column name (r_sz_10 after r_sz_9)."""
+    return int(column.rsplit("_", 1)[1])
+
+
 def fig5_boxplots(runs, stem: str) -> list[str]:
     """Fig. 5: per joint, the max |τ| / τ_max of each run under the sampled robots, for
     IA-RNEA planning (Case 1) and nominal planning (Case 2); 1 is the torque limit."""
-    cols = sorted(c for c in runs.columns if c.startswith("max_ratio_"))
+    cols = sorted((c for c in runs.columns if c.startswith("max_ratio_")), key=_index)
     fig, ax = plt.subplots(figsize=(9, 4))
     cases = [("ia_rnea", "Case 1: IA-RNEA"), ("nominal", "Case 2: nominal")]
     w = 0.38
@@ -98,7 +104,7 @@ def fig6_boxplots(runs, stem: str) -> list[str]:
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
     ax[0, 0].boxplot([g["ts_ms"] for g in by], tick_labels=labels)
     ax[0, 0].set(title="(a) stop time", ylabel="$t_s$ [ms]")
-    zones = sorted(c for c in runs.columns if c.startswith("r_sz_"))
+    zones = sorted((c for c in runs.columns if c.startswith("r_sz_")), key=_index)
     w = 0.8 / len(zones)
     for k, z in enumerate(zones):
         pos = np.arange(1, len(bounds) + 1) + (k - (len(zones) - 1) / 2) * w
@@ -171,58 +177,6 @@ def fig2_stop_laws(path, state0, T, t_n: float, stem: str, joint: int = 0) -> li
 
 
 # Supervisor modes (rssm_jax.supervisor), repeated here so plotting imports no jax.
-def render_3d(robot, trace: dict, frames, size=(360, 480)) -> np.ndarray:
-    """(F, H, W, 3) uint8 images of the robot at the trace's checks ``frames``: MuJoCo's
-    renderer on :func:`~rssm_jax.io.to_mjcf` with a capsule per link (radius r_v), the
-    safety zones as translucent capsules of radius r_SZ,k and the human's capsules. Needs
-    an OpenGL context (``MUJOCO_GL=egl`` on a GPU machine, ``osmesa`` on a CPU); raises
-    ValueError saying so where there is none."""
-    import mujoco
-
-    from rssm_jax.io import to_mjcf
-
-    m = mujoco.MjModel.from_xml_string(to_mjcf(robot, link_radius=float(trace["r_v"].min())))
-    m.vis.global_.offheight, m.vis.global_.offwidth = size
-    d = mujoco.MjData(m)
-    try:
-        renderer = mujoco.Renderer(m, *size)
-    except Exception as e:  # no display, no EGL/OSMesa: MuJoCo's GL errors vary
-        raise ValueError(
-            "the 3-D view needs an OpenGL context: set MUJOCO_GL=egl (GPU machines) or "
-            f"MUJOCO_GL=osmesa (Debian: apt install libosmesa6); MuJoCo said: {e}"
-        ) from None
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = (0.3, 0.0, 0.2)
-    cam.distance, cam.azimuth, cam.elevation = 2.6, 210.0, -20.0
-
-    def capsule(scene, a, b, r, rgba):
-        if scene.ngeom >= scene.maxgeom:
-            return
-        g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), np.asarray(rgba, np.float32))
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, float(r), a, b)
-        scene.ngeom += 1
-
-    images = []
-    try:
-        for f in frames:
-            d.qpos[:] = trace["q"][f]
-            mujoco.mj_kinematics(m, d)
-            renderer.update_scene(d, camera=cam)
-            for h in range(trace["human_a"].shape[1]):
-                capsule(renderer.scene, trace["human_a"][f, h], trace["human_b"][f, h],
-                        trace["human_r"][h], (0.58, 0.4, 0.74, 0.8))
-            for k in range(trace["zone_a"].shape[1]):
-                rgb = matplotlib.colors.to_rgb(f"C{k}")
-                capsule(renderer.scene, trace["zone_a"][f, k], trace["zone_b"][f, k],
-                        trace["radii"][f, k], (*rgb, 0.18))
-            images.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return np.stack(images)
-
-
 _MODE_NAMES = ("MOVING", "STOPPING", "STOPPED", "RESTARTING", "DONE")
 _STOPPING, _STOPPED = 1, 2
 _STOP_SHADES = ((_STOPPING, "0.72"), (_STOPPED, "0.88"))
@@ -464,7 +418,58 @@ def fig4_joint1(
     return _save(fig, stem)
 
 
-_MODE_NAMES = ("MOVING", "STOPPING", "STOPPED", "RESTARTING", "DONE")
+def render_3d(robot, trace: dict, frames, size=(360, 480)) -> np.ndarray:
+    """(F, H, W, 3) uint8 images of the robot at the trace's checks ``frames``: MuJoCo's
+    renderer on :func:`~rssm_jax.io.to_mjcf` with a capsule per link (radius r_v), the
+    safety zones as translucent capsules of radius r_SZ,k and the human's capsules. Needs
+    an OpenGL context (``MUJOCO_GL=egl`` on a GPU machine, ``osmesa`` on a CPU); raises
+    ValueError saying so where there is none."""
+    import mujoco
+
+    from rssm_jax.io import to_mjcf
+
+    m = mujoco.MjModel.from_xml_string(to_mjcf(robot, link_radius=float(trace["r_v"].min())))
+    m.vis.global_.offheight, m.vis.global_.offwidth = size
+    d = mujoco.MjData(m)
+    try:
+        renderer = mujoco.Renderer(m, *size)
+    except Exception as e:  # no display, no EGL/OSMesa: MuJoCo's GL errors vary
+        raise ValueError(
+            "the 3-D view needs an OpenGL context: set MUJOCO_GL=egl (GPU machines) or "
+            f"MUJOCO_GL=osmesa (Debian: apt install libosmesa6); MuJoCo said: {e}"
+        ) from None
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = (0.3, 0.0, 0.2)
+    cam.distance, cam.azimuth, cam.elevation = 2.6, 210.0, -20.0
+
+    def capsule(scene, a, b, r, rgba):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                            np.eye(3).ravel(), np.asarray(rgba, np.float32))
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, float(r), a, b)
+        scene.ngeom += 1
+
+    images = []
+    try:
+        for f in frames:
+            d.qpos[:] = trace["q"][f]
+            mujoco.mj_kinematics(m, d)
+            renderer.update_scene(d, camera=cam)
+            for h in range(trace["human_a"].shape[1]):
+                capsule(renderer.scene, trace["human_a"][f, h], trace["human_b"][f, h],
+                        trace["human_r"][h], (0.58, 0.4, 0.74, 0.8))
+            for k in range(trace["zone_a"].shape[1]):
+                rgb = matplotlib.colors.to_rgb(f"C{k}")
+                capsule(renderer.scene, trace["zone_a"][f, k], trace["zone_b"][f, k],
+                        trace["radii"][f, k], (*rgb, 0.18))
+            images.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    return np.stack(images)
+
+
 _MODE_COLOURS = ("C2", "C3", "C3", "C1", "0.4")
 
 

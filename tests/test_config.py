@@ -82,6 +82,8 @@ def test_keys_that_cannot_work_together_are_a_config_error():
         ({"robot": {"ready": [0.0] * 6}}, "robot.ready: 6 values for the robot's 7"),
         ({"task": {"q_lo": [-9.0] * 7}}, "task.q_lo, task.q_hi: need q_lo < q_hi inside"),
         ({"human": {"origin": [0.05, 0.0]}}, "human: HumanConfig.origin"),
+        ({"robot": {"ready": [9.0] * 7}}, r"robot.ready: outside the joint ranges at joints \[0"),
+        ({"task": {"range_fraction": 0.02}}, "task.limit_margin: 0.1 rad leaves no room"),
     ],
 )
 def test_robot_dependent_errors_name_the_key(tmp_path, capsys, tables, message):
@@ -121,6 +123,21 @@ def test_model_file_path_and_content_in_the_hash(tmp_path):
     before = cfg.digest()
     (tmp_path / "robots" / "arm.xml").write_text(to_mjcf(panda(tool_length=0.1)))
     assert load_config(path).digest() != before
+    # A file the model includes is part of the hash too.
+    body = to_mjcf(panda()).split("<worldbody>")[1].split("</worldbody>")[0]
+    wrap = "<mujoco><worldbody>{}</worldbody></mujoco>"
+    (tmp_path / "robots" / "arm_body.xml").write_text(wrap.format(body))
+    head = to_mjcf(panda()).split("<worldbody>")[0]
+    tail = to_mjcf(panda()).split("</worldbody>")[1]
+    (tmp_path / "robots" / "arm.xml").write_text(
+        head + '<include file="arm_body.xml"/>' + tail
+    )
+    with_include = load_config(path)
+    assert with_include.robot().n == 7
+    first = with_include.digest()
+    moved = body.replace("0.333", "0.334", 1)
+    (tmp_path / "robots" / "arm_body.xml").write_text(wrap.format(moved))
+    assert load_config(path).digest() != first
     no_zones = cfg_dir / "nozones.toml"
     no_zones.write_text('[robot]\nmodel = "../robots/arm.xml"\n')
     with pytest.raises(ConfigError, match="robot.zones: required for a model file"):

@@ -52,11 +52,17 @@ SKEW_MJCF = """
 SKEW_QD = [2.0] * 5
 
 
-def servo_arm(base: str = '<freejoint name="float"/>', extra: str = "", ref: str = "") -> str:
+def servo_arm(
+    base: str = '<freejoint name="float"/>',
+    extra: str = "",
+    ref: str = "",
+    mount: str = 'pos="0.2 -0.1 0.05" quat="0.97 0.1 0 0.2"',
+) -> str:
     """A Menagerie-style arm: position servos whose ctrlrange is in radians, torque limits
     in forcerange (one through the joint's actuatorfrcrange instead), armature, damping
-    and frictionloss from default classes, a floating base placed off the origin, and a
-    two-finger slide gripper coupled by an equality, with an attachment site."""
+    and frictionloss from default classes, a floating base placed off the origin and
+    tilted (``mount``), and a two-finger slide gripper coupled by an equality, with an
+    attachment site."""
     return f"""
 <mujoco model="servo4">
   <compiler angle="radian" autolimits="true"/>
@@ -72,7 +78,7 @@ def servo_arm(base: str = '<freejoint name="float"/>', extra: str = "", ref: str
     </default>
   </default>
   <worldbody>
-    <body name="base" pos="0.2 -0.1 0.05" quat="0.98 0 0 0.2" childclass="arm">
+    <body name="base" {mount} childclass="arm">
       {base}
       <inertial pos="0 0 0.05" mass="3" diaginertia="0.02 0.02 0.01"/>
       <body name="l1" pos="0 0 0.3">
@@ -177,6 +183,14 @@ def test_servo_arm_limits_armature_friction_and_chain_by_tool_site():
     # The hand and fingers (frozen at qpos0) are welded into the last link.
     np.testing.assert_allclose(float(by_site.mass[-1]), 1.0 + 0.6 + 0.04)
     np.testing.assert_allclose(np.asarray(by_site.tool_pos), [0, 0, 0.1], atol=1e-12)
+    # The base frame is the tilted mount's: the first joint 0.3 m up its z, gravity in it.
+    m = mujoco.MjModel.from_xml_string(servo_arm())
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    R = d.xmat[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base")].reshape(3, 3)
+    np.testing.assert_allclose(by_site.pos[0], [0, 0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(by_site.gravity, R.T @ m.opt.gravity, atol=1e-12)
+    assert float(jnp.hypot(*by_site.gravity[:2])) > 1.0  # tilted: not the world's -z
 
 
 def test_servo_arm_rnea_matches_mj_inverse():
@@ -190,8 +204,10 @@ def test_servo_arm_rnea_matches_mj_inverse():
 
 def test_servo_arm_rnea_matches_pinocchio(tmp_path):
     pin = pytest.importorskip("pinocchio", reason="the [dev] extra installs pin")
-    # Pinocchio's MJCF parser takes the fixed-base arm (no floating base, no equality).
-    xml = servo_arm(base="").replace('<equality><joint joint1="f1" joint2="f2"/></equality>', "")
+    # Pinocchio's MJCF parser takes the fixed-base arm (no floating base, no equality), and
+    # places a root body at the origin whatever its pose: the arm stands upright here.
+    xml = servo_arm(base="", mount='pos="0 0 0"')
+    xml = xml.replace('<equality><joint joint1="f1" joint2="f2"/></equality>', "")
     path = tmp_path / "servo4.xml"
     path.write_text(xml)
     r = from_mjcf(path, tool_site="attachment_site", qd_max=ARM_QD)
@@ -376,6 +392,38 @@ def test_missing_limits_are_errors_naming_the_joints():
 def test_refuses_what_rnea_cannot_represent(edit, match):
     with pytest.raises(ValueError, match=match):
         from_mjcf(servo_arm(**edit), tool_site="attachment_site", qd_max=ARM_QD)
+
+
+def test_limits_are_what_the_joint_can_reach_both_ways():
+    """A motor's tighter bound wins (force or gain · control), an uneven range gives its
+    smaller side."""
+    xml = SKEW_MJCF.replace('<motor joint="j1" ctrlrange="-50 50"/>',
+                            '<motor joint="j1" ctrlrange="-10 10" forcerange="-100 100"/>')
+    xml = xml.replace('<motor joint="j2" ctrlrange="-40 40"/>',
+                      '<motor joint="j2" ctrlrange="-40 40" forcerange="-80 30"/>')
+    r = from_mjcf(xml, tool_site="tip", qd_max=SKEW_QD)
+    np.testing.assert_array_equal(r.tau_max, [10, 30, 30, 20, 10])
+
+
+def test_payload_flange_and_tool_must_move_with_the_last_link():
+    with pytest.raises(ValueError, match="joint 'j4' moves 'tip' but is not in the chain"):
+        from_mjcf(SKEW_MJCF, joints=["j1", "j2", "j3"], qd_max=SKEW_QD[:3], tool_site="tip")
+    on_b3 = SKEW_MJCF.replace('<body name="weld"', '<site name="tool"/><body name="weld"')
+    with pytest.raises(ValueError, match="'tool' must move with the chain's last link"):
+        from_mjcf(on_b3, qd_max=SKEW_QD)
+    moved = SKEW_MJCF.replace('<body name="weld"', '<body name="payload"')
+    with pytest.raises(ValueError, match="'payload' must move with the chain's last link"):
+        from_mjcf(moved, tool_site="tip", qd_max=SKEW_QD)
+    with pytest.raises(ValueError, match="joint 'a4' moves 'attachment_site' but is not"):
+        from_mjcf(servo_arm(), joints=["a1", "a2", "a3"], tool_site="attachment_site",
+                  qd_max=ARM_QD[:3])
+
+
+def test_a_coupling_inside_one_link_is_no_refusal():
+    """A gripper's four-bar (a connect between bodies welded into the last link) loads."""
+    extra = '<equality><connect body1="hand" body2="finger_l" anchor="0 0 0.06"/></equality>'
+    r = from_mjcf(servo_arm(extra=extra), tool_site="attachment_site", qd_max=ARM_QD)
+    assert r.n == 4
 
 
 def test_refuses_gravity_compensation():
