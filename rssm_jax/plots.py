@@ -430,6 +430,8 @@ def render_3d(robot, trace: dict, frames, size=(360, 480)) -> np.ndarray:
 
     m = mujoco.MjModel.from_xml_string(to_mjcf(robot, link_radius=float(trace["r_v"].min())))
     m.vis.global_.offheight, m.vis.global_.offwidth = size
+    m.vis.headlight.ambient[:] = 0.45
+    m.vis.headlight.diffuse[:] = 0.55
     d = mujoco.MjData(m)
     try:
         renderer = mujoco.Renderer(m, *size)
@@ -439,8 +441,8 @@ def render_3d(robot, trace: dict, frames, size=(360, 480)) -> np.ndarray:
             f"MUJOCO_GL=osmesa (Debian: apt install libosmesa6); MuJoCo said: {e}"
         ) from None
     cam = mujoco.MjvCamera()
-    cam.lookat[:] = (0.3, 0.0, 0.2)
-    cam.distance, cam.azimuth, cam.elevation = 2.6, 210.0, -20.0
+    cam.lookat[:] = (0.2, 0.0, 0.2)
+    cam.distance, cam.azimuth, cam.elevation = 2.8, 120.0, -25.0
 
     def capsule(scene, a, b, r, rgba):
         if scene.ngeom >= scene.maxgeom:
