@@ -412,25 +412,10 @@ class StudyConfig:
         v = self.values
         h, s, st, p = v["human"], v["safety"], v["stop_time"], v["plant"]
         try:
+            # The [human] keys are HumanConfig's fields, but for acceleration (accel).
             human = HumanConfig(
-                speed=h["speed"],
+                **{k: x for k, x in h.items() if k != "acceleration"},
                 accel=h["acceleration"],
-                path_length=h["path_length"],
-                origin=h["origin"],
-                direction=h["direction"],
-                floor_z=h["floor_z"],
-                cycle_s=h["cycle_s"],
-                turn_s=h["turn_s"],
-                head_radius=h["head_radius"],
-                chest_radius=h["chest_radius"],
-                arm_radius=h["arm_radius"],
-                head_z=h["head_z"],
-                chest_z=h["chest_z"],
-                shoulder=h["shoulder"],
-                upper_arm_length=h["upper_arm_length"],
-                forearm_length=h["forearm_length"],
-                upper_arm_dir=h["upper_arm_dir"],
-                forearm_dir=h["forearm_dir"],
                 # The robot's base: a cylinder from the floor up to its first joint.
                 base_radius=v["robot"]["base_radius"],
                 base_height=float(np.asarray(robot.pos)[0, 2]),
@@ -440,25 +425,9 @@ class StudyConfig:
         try:
             sim = SimConfig(
                 horizon_s=v["study"]["horizon_s"],
-                plant=PlantConfig(
-                    dt=p["dt"],
-                    kp=p["kp"],
-                    kd=p["kd"],
-                    saturate=p["saturate"],
-                    friction_eps=p["friction_eps"],
-                ),
-                stop_time=StopTimeConfig(
-                    grid=st["grid"],
-                    samples=st["samples"],
-                    newton_iters=st["newton_iters"],
-                    t_min=st["t_min"],
-                    t_wc=st["t_wc"],
-                    w0=st["w0"],
-                    w1=st["w1"],
-                    mode=st["mode"],
-                    method=st["method"],
-                    screen=st["screen"],
-                ),
+                # [plant] and [stop_time] keys are their configs' field names.
+                plant=PlantConfig(**p),
+                stop_time=StopTimeConfig(**st),
                 safety=SafetyConfig(
                     t_r=s["reaction_time"],
                     xi=s["xi"],
