@@ -42,7 +42,7 @@ import numpy as np
 from rssm_jax import simulate as sim
 from rssm_jax.config import ConfigError, StudyConfig
 
-__all__ = ["Trace", "replay", "check_row", "run_row"]
+__all__ = ["Trace", "replay", "check_row"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,19 +64,13 @@ class Trace:
         return path if path.endswith(".npz") else path + ".npz"
 
 
-def run_row(cfg: StudyConfig, bound: float, run: int):
-    """(nominal robot, RunInputs (1,)) of run ``run`` under payload bound ``bound``."""
-    from rssm_jax import study
-
+def _check_run(cfg: StudyConfig, bound: float, run: int) -> None:
+    """Refuses a run or bound the study does not have (a ConfigError naming the flag)."""
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
     if not 0 <= run < R:
         raise ConfigError(f"--run: {run} is outside [0, {R - 1}] (study.runs = {R})")
     if not any(abs(bound - b) < 1e-12 for b in bounds):
         raise ConfigError(f"--bound: {bound} is not one of study.payload_bounds {list(bounds)}")
-    robot = cfg.robot()
-    keys = study._keys(cfg, R)[run : run + 1]
-    paths = study.tasks_of(cfg, robot, keys)
-    return robot, study._inputs(cfg, robot, paths, keys, bound, slice(0, 1))
 
 
 def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = None) -> Trace:
@@ -86,13 +80,15 @@ def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = N
     from rssm_jax.human import human_capsules
     from rssm_jax.safety import clearance, zone_segments
 
-    robot, inputs = run_row(cfg, bound, run)
+    _check_run(cfg, bound, run)
+    robot = cfg.robot()
+    inputs = study.run_inputs(cfg, robot, bound, run)
     simcfg = cfg.sim(robot)
     if horizon_s is not None:
         simcfg = dataclasses.replace(simcfg, horizon_s=horizon_s)
     simcfg = dataclasses.replace(simcfg, record_every=1, record_plant=True)
     metrics, rec = sim.simulate(inputs, robot, simcfg)
-    row = study._lane_rows(metrics, [0], [bound], range(run, run + 1))[0]
+    row = study.lane_rows(metrics, [0], [bound], range(run, run + 1))[0]
     rec = {k: np.asarray(v[0]) for k, v in rec.items()}
     one = jax.tree.map(lambda x: x[0], inputs)
     # The trace ends with the task: the check that found it done.
@@ -103,10 +99,7 @@ def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = N
     r_v = jnp.broadcast_to(jnp.asarray(sf.r_v, jnp.float64), (sf.n_zones,))
     geo = jax.jit(jax.vmap(lambda q: zone_segments(robot, sf, q)))
     hum = jax.jit(jax.vmap(lambda t: human_capsules(simcfg.human, t, one.phase)))
-    clear = jax.jit(
-        jax.vmap(lambda q, t: jnp.min(clearance(robot, sf, q, r_v, human_capsules(
-            simcfg.human, t, one.phase))))
-    )
+    clear = jax.jit(jax.vmap(lambda q, c: jnp.min(clearance(robot, sf, q, r_v, c))))
     ref = [jnp.asarray(rec[k]) for k in ("ref_q", "ref_qd", "ref_qdd")]
     tau_ref = jax.jit(jax.vmap(lambda *x: rnea(robot, *x)))(*ref)
     if isinstance(one.model, type(robot)):  # nominal planning: the point torque is the band
@@ -115,11 +108,12 @@ def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = N
         method = simcfg.stop_time.method
         band = jax.jit(jax.vmap(lambda *x: ia_rnea(one.model, *x, method=method)))(*ref)
         band_lo, band_hi = band.lo, band.hi
-    za, zb = geo(jnp.asarray(rec["q"]))
+    q = jnp.asarray(rec["q"])
+    za, zb = geo(q)
     caps = hum(jnp.asarray(rec["t"]))
     arrays = dict(
         rec,
-        clearance=np.asarray(clear(jnp.asarray(rec["q"]), jnp.asarray(rec["t"]))),
+        clearance=np.asarray(clear(q, caps)),
         tau_ref=np.asarray(tau_ref),
         tau_lo=np.asarray(band_lo),
         tau_hi=np.asarray(band_hi),

@@ -43,6 +43,9 @@ from rssm_jax.trajectory import Path, sample_task
 __all__ = [
     "PAPER_TABLE1",
     "batch_rows",
+    "lane_rows",
+    "run_inputs",
+    "tasks_of",
     "git_commit",
     "study_inputs",
     "run_study",
@@ -200,6 +203,13 @@ def _batch_shapes(cfg: StudyConfig, robot, runs: range, lanes: int) -> sim.RunIn
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype), full)
 
 
+def run_inputs(cfg: StudyConfig, robot, bound: float, run: int) -> sim.RunInputs:
+    """RunInputs (1,) of run ``run`` under payload bound ``bound``, as the study builds
+    it: its task drawn alone from its own key (see :func:`tasks_of`)."""
+    keys = _keys(cfg, cfg["study"]["runs"])[run : run + 1]
+    return _inputs(cfg, robot, tasks_of(cfg, robot, keys), keys, bound, slice(0, 1))
+
+
 def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
     """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
     bound-major), as :func:`run_study` simulates them; for benchmarks."""
@@ -222,10 +232,10 @@ def _bar(progress, total):
 def batch_rows(m: sim.RunMetrics, bounds, runs: range) -> list[dict]:
     """The runs.csv rows of a batch simulated as :func:`_batch` builds it (bound-major:
     lanes [i R, (i + 1) R) are bound i)."""
-    return _lane_rows(m, range(len(runs) * len(bounds)), bounds, runs)
+    return lane_rows(m, range(len(runs) * len(bounds)), bounds, runs)
 
 
-def _lane_rows(m: sim.RunMetrics, lanes, bounds, runs: range) -> list[dict]:
+def lane_rows(m: sim.RunMetrics, lanes, bounds, runs: range) -> list[dict]:
     """The runs.csv rows of metrics m (len(lanes),) of the given lanes of a
     :func:`_batch` of ``runs`` (lane l: bound l // len(runs), run l % len(runs))."""
     n, rows = len(runs), []
@@ -331,7 +341,7 @@ def _run_study(cfg, out_dir, devices, progress, pending: list) -> dict:
 
         def finished(idx, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
             done = lanes[idx]
-            kept.update(zip(done.tolist(), _lane_rows(m, done, bounds, runs), strict=True))
+            kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs), strict=True))
             _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
 
         if compiled is not None:
