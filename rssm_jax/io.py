@@ -466,25 +466,34 @@ def _frame_with_z(axis, R_body):
     return np.stack([x, y, z], axis=1)
 
 
-def _joint_frames(d, m, ids):
-    """The base frame (the frame of the body the chain is mounted on) and the joint frames
-    at q = 0 (hinge anchor, z along the axis), all in the base frame, and each joint
-    frame in its predecessor (the first in the base frame)."""
+def _to_base(m, d, ids) -> np.ndarray:
+    """Re-expresses ``d``'s world poses in the base frame, the frame of the body the chain
+    is mounted on; returns that frame's world rotation (3, 3)."""
     mount = int(m.body_parentid[m.jnt_bodyid[ids[0]]])
     B_R, B_p = d.xmat[mount].reshape(3, 3).copy(), d.xpos[mount].copy()
+    for pos, mat in ((d.xpos, d.xmat), (d.xipos, d.ximat), (d.site_xpos, d.site_xmat)):
+        pos[:] = (pos - B_p) @ B_R
+        mat[:] = np.einsum("ji,bjk->bik", B_R, mat.reshape(-1, 3, 3)).reshape(-1, 9)
+    d.xanchor[:] = (d.xanchor - B_p) @ B_R
+    d.xaxis[:] = d.xaxis @ B_R
+    return B_R
+
+
+def _joint_frames(d, m, ids):
+    """The joint frames at q = 0 (hinge anchor, z along the axis) in ``d``'s frame, and
+    each in its predecessor (the first in ``d``'s frame)."""
     W_R, W_p = [], []
     for j in ids:
-        axis = B_R.T @ d.xaxis[j]
-        axis = axis / np.linalg.norm(axis)
-        W_R.append(_frame_with_z(axis, B_R.T @ d.xmat[m.jnt_bodyid[j]].reshape(3, 3)))
-        W_p.append(B_R.T @ (d.xanchor[j] - B_p))
+        axis = d.xaxis[j] / np.linalg.norm(d.xaxis[j])
+        W_R.append(_frame_with_z(axis, d.xmat[m.jnt_bodyid[j]].reshape(3, 3)))
+        W_p.append(d.xanchor[j].copy())
     rot, pos = [], []
     prev_R, prev_p = np.eye(3), np.zeros(3)
     for R, p in zip(W_R, W_p, strict=True):
         rot.append(prev_R.T @ R)
         pos.append(prev_R.T @ (p - prev_p))
         prev_R, prev_p = R, p
-    return (B_R, B_p), W_R, W_p, np.stack(rot), np.stack(pos)
+    return W_R, W_p, np.stack(rot), np.stack(pos)
 
 
 def _link_inertias(m, d, link, W_R, W_p, payload_id):
@@ -521,14 +530,8 @@ def _from_model(m, who, joints, tool_site, tau_max, qd_max, velocity, payload_bo
             raise ValueError(f"{who}: {key} has {np.size(v)} values for the {n} joints {names}")
     d = mj.MjData(m)
     mj.mj_kinematics(m, d)  # at qpos0: the chain's rest pose defines q = 0
-    (B_R, B_p), W_R, W_p, rot, pos = _joint_frames(d, m, ids)
-    # Every world-frame quantity below goes into the base frame first.
-    d.xipos[:] = (d.xipos - B_p) @ B_R
-    d.ximat[:] = np.einsum("ji,bjk->bik", B_R, d.ximat.reshape(-1, 3, 3)).reshape(-1, 9)
-    d.site_xpos[:] = (d.site_xpos - B_p) @ B_R
-    d.site_xmat[:] = np.einsum("ji,bjk->bik", B_R, d.site_xmat.reshape(-1, 3, 3)).reshape(-1, 9)
-    d.xpos[:] = (d.xpos - B_p) @ B_R
-    d.xmat[:] = np.einsum("ji,bjk->bik", B_R, d.xmat.reshape(-1, 3, 3)).reshape(-1, 9)
+    B_R = _to_base(m, d, ids)
+    W_R, W_p, rot, pos = _joint_frames(d, m, ids)
     payload_id = _id(m, "BODY", payload_body) if payload_body else -1
     mass, com, inertia, payload = _link_inertias(m, d, link, W_R, W_p, payload_id)
     R_last, p_last = W_R[-1], W_p[-1]
