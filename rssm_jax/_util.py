@@ -1,7 +1,9 @@
-"""Small helpers the modules share: static dataclass fields, concreteness, pytree select."""
+"""Small helpers the modules share: static dataclass fields, concreteness, pytree select,
+field replacement without validation."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import jax
@@ -21,3 +23,12 @@ def concrete(*xs) -> bool:
 def select(c, a, b):
     """The pytree a where c, else b, leaf by leaf (c broadcasts against every leaf)."""
     return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
+
+
+def with_fields(obj, **kw):
+    """A copy of the frozen dataclass ``obj`` with fields set, skipping ``__post_init__``:
+    the values may be tracers (a batch's per-lane scenario, validated as numbers before)."""
+    new = copy.copy(obj)
+    for k, v in kw.items():
+        object.__setattr__(new, k, v)
+    return new

@@ -58,6 +58,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rssm_jax._util import concrete
 from rssm_jax._util import static as _static
 from rssm_jax.geometry import Capsule
 from rssm_jax.trajectory import P1_MAX
@@ -161,7 +162,7 @@ class HumanConfig:
     @property
     def walk_s(self) -> float:
         """Duration (s) of one walk along the path (trapezoidal profile)."""
-        if self.speed == 0.0:
+        if _parked(self):
             return 0.0
         return self.path_length / self.speed + self.speed / self.accel
 
@@ -188,13 +189,24 @@ def _smooth_d(u):
     return 30.0 * v * v
 
 
+def _parked(cfg: HumanConfig) -> bool:
+    """Whether the human stands still: speed 0 (a per-lane speed, a tracer, is a walking
+    one: a batch keeps parked and walking humans apart)."""
+    return concrete(cfg.speed) and cfg.speed == 0.0
+
+
+def _xp(cfg: HumanConfig):
+    """numpy for a config of numbers, jax.numpy for one with per-lane fields (tracers)."""
+    return np if concrete(*(getattr(cfg, f.name) for f in dataclasses.fields(cfg))) else jnp
+
+
 def _pose(cfg: HumanConfig, t, xp):
     """Body-frame pose at time(s) ``t`` (any shape) with numpy or jax.numpy as ``xp``."""
     t = xp.asarray(t, dtype=float)
     zero = 0.0 * t
     (ox, oy), (dx, dy) = cfg.origin, cfg.direction
-    theta = math.atan2(dy, dx)
-    if cfg.speed == 0.0:  # parked (static branch: cfg is static)
+    theta = math.atan2(dy, dx) if concrete(dx, dy) else jnp.arctan2(dy, dx)
+    if _parked(cfg):  # static branch
         pos = xp.stack([zero + ox, zero + oy, zero + cfg.floor_z], -1)
         return pos, zero + theta, xp.stack([zero, zero, zero], -1), zero
     v, a, L = cfg.speed, cfg.accel, cfg.path_length
@@ -225,15 +237,17 @@ def _pose(cfg: HumanConfig, t, xp):
 
 
 def body_segments(cfg: HumanConfig) -> np.ndarray:
-    """(6, 2, 3) capsule segment endpoints in the body frame (m), order CAPSULE_NAMES."""
-    sh_l = np.asarray(cfg.shoulder)
+    """(6, 2, 3) capsule segment endpoints in the body frame (m), order CAPSULE_NAMES
+    (numpy; jax.numpy for a config with per-lane fields)."""
+    xp = _xp(cfg)
+    sh_l = xp.asarray(cfg.shoulder)
     mirror = np.array([1.0, -1.0, 1.0])
-    du = np.asarray(cfg.upper_arm_dir) / np.linalg.norm(cfg.upper_arm_dir)
-    df = np.asarray(cfg.forearm_dir) / np.linalg.norm(cfg.forearm_dir)
+    du = xp.asarray(cfg.upper_arm_dir) / xp.linalg.norm(xp.asarray(cfg.upper_arm_dir))
+    df = xp.asarray(cfg.forearm_dir) / xp.linalg.norm(xp.asarray(cfg.forearm_dir))
     el_l = sh_l + cfg.upper_arm_length * du
     hand_l = el_l + cfg.forearm_length * df
-    axis = lambda z: np.array([0.0, 0.0, z])
-    return np.array(
+    axis = lambda z: xp.array([0.0, 0.0, z])
+    return xp.array(
         [
             [axis(cfg.head_z[0]), axis(cfg.head_z[1])],
             [axis(cfg.chest_z[0]), axis(cfg.chest_z[1])],
@@ -246,7 +260,7 @@ def body_segments(cfg: HumanConfig) -> np.ndarray:
 
 
 def _radii(cfg: HumanConfig) -> np.ndarray:
-    return np.array([cfg.head_radius, cfg.chest_radius] + [cfg.arm_radius] * 4)
+    return _xp(cfg).array([cfg.head_radius, cfg.chest_radius] + [cfg.arm_radius] * 4)
 
 
 def _world(P, pos, heading, xp):

@@ -36,7 +36,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from rssm_jax import plant as plant_mod
 from rssm_jax import safety, supervisor
-from rssm_jax._util import select
+from rssm_jax._util import select, with_fields
 from rssm_jax.human import HumanConfig, human_capsules, speed_bound
 from rssm_jax.robot import ParamBox, RobotModel, Uncertainty, panda, param_box, sample_params
 from rssm_jax.stoptime import StopTimeConfig
@@ -44,6 +44,8 @@ from rssm_jax.trajectory import Path, joint_state, random_task
 
 __all__ = [
     "SimConfig",
+    "LANE_FIELDS",
+    "lane_groups",
     "RunInputs",
     "RunMetrics",
     "default_slots",
@@ -98,6 +100,59 @@ class SimConfig:
     def checks_per_chunk(self) -> int:
         return max(1, round(self.chunk_s / self.check_dt))
 
+    def at_lane(self, lane: dict) -> SimConfig:
+        """This config with the fields of ``lane`` ({"part.field": value}, keys of
+        :data:`LANE_FIELDS`) set, unvalidated: inside a batch the values are one lane's
+        tracers of :attr:`RunInputs.lane`."""
+        parts: dict[str, dict] = {}
+        for key, v in lane.items():
+            part, field = key.split(".")
+            parts.setdefault(part, {})[field] = v
+        return with_fields(
+            self, **{p: with_fields(getattr(self, p), **f) for p, f in parts.items()}
+        )
+
+
+# The numeric SimConfig fields a batch may vary from lane to lane ("part.field"); every
+# other field shapes the program and splits a sweep into batches (:func:`lane_groups`).
+LANE_FIELDS = (
+    *(f"safety.{f}" for f in ("t_r", "xi", "r_v", "v_h")),
+    "supervisor.t_ramp",
+    "supervisor.hysteresis",
+    *(f"stop_time.{f}" for f in ("w0", "w1", "t_wc")),
+    *(f"human.{f.name}" for f in dataclasses.fields(HumanConfig)),
+)
+
+
+def _shape_key(cfg: SimConfig):
+    """What a lane may not vary: the config less its lane fields, and the program shape
+    their numbers choose (the stop-time solver's brackets, a parked human)."""
+    blank = cfg.at_lane(dict.fromkeys(LANE_FIELDS))
+    return blank, cfg.stop_time.n_brackets, cfg.stop_time.screened, cfg.human.speed == 0.0
+
+
+def lane_groups(cfgs) -> list[tuple[SimConfig, list[int], dict]]:
+    """Splits the SimConfigs of a sweep's variants into batches that one program runs:
+    [(the batch's config, its variants' indices, {"part.field": values (len, ...)} of the
+    lane fields that differ among them)]. A batch whose variants agree on every field has
+    no lane values: it runs the program of its config alone."""
+    groups: dict = {}
+    for i, c in enumerate(cfgs):
+        groups.setdefault(_shape_key(c), []).append(i)
+    out = []
+    for idx in groups.values():
+        base = cfgs[idx[0]]
+        lane = {}
+        for key in LANE_FIELDS:
+            part, field = key.split(".")
+            vals = [getattr(getattr(cfgs[i], part), field) for i in idx]
+            if any(v != vals[0] for v in vals):
+                n = base.safety.n_zones if key == "safety.r_v" else None
+                arr = [np.broadcast_to(np.asarray(v, np.float64), (n,)) if n else v for v in vals]
+                lane[key] = np.asarray(arr, np.float64)
+        out.append((base, idx, lane))
+    return out
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -105,12 +160,16 @@ class RunInputs:
     """Per-run inputs; batched, every leaf has a leading run axis.
 
     path: the task; true: the plant's robot; phase: the human's phase (s into its cycle);
-    model: the planning model (ParamBox or RobotModel) of the stop-time solver."""
+    model: the planning model (ParamBox or RobotModel) of the stop-time solver; lane: the
+    run's own values of SimConfig fields ({"part.field": value}, keys of
+    :data:`LANE_FIELDS`; :meth:`SimConfig.at_lane`), empty when every run shares the
+    config's."""
 
     path: Path
     true: RobotModel
     phase: jax.Array
     model: ParamBox | RobotModel
+    lane: dict = dataclasses.field(default_factory=dict)
 
 
 @jax.tree_util.register_dataclass
@@ -226,7 +285,9 @@ def _run_chunk(carry, fields, inputs, k0, nominal, pl, cfg: SimConfig, checks: i
     one program: (carry, records (lanes, checks, ...))."""
 
     def one(c, f, i, k):
-        def period(c, j):
+        cfg_l = cfg.at_lane(i.lane)
+
+        def period(c, j, cfg=cfg_l):
             data, sup, acc = c
             sup = _check(sup, data.qpos, data.qvel, k + j, i, nominal, cfg)
             (data, acc), rec = _period(data, acc, sup, k + j, i, f, nominal, pl, cfg)
@@ -366,7 +427,7 @@ def _init(pl, nominal, cfg, inp):
     """One run's plant fields and first carry (data, supervisor, metrics) at rest."""
     fields = plant_mod.run_fields(pl, inp.true)
     data = plant_mod.init_data(pl, inp.path.waypoints[0])
-    sup = supervisor.init_state(cfg.safety.n_zones, cfg.stop_time.t_wc)
+    sup = supervisor.init_state(cfg.safety.n_zones, cfg.at_lane(inp.lane).stop_time.t_wc)
     n = nominal.n
     acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf),
                jnp.full((), jnp.inf))

@@ -178,16 +178,20 @@ class StopTimeConfig:
             )
         if self.brackets is not None and self.brackets < 1:
             raise ValueError(f"StopTimeConfig.brackets = {self.brackets}; need >= 1 or None")
+        # The solver's shape, fixed here from the numbers, so that a batch may vary w0 and
+        # w1 per lane (as tracers) among configs of the same shape.
+        b = self.brackets if self.brackets is not None else (1 if self.w1 <= self.w0 else 2)
+        b = min(b, self.grid - 1)
+        object.__setattr__(self, "_shape", (b, self.screen > 0 and b == 1 and self.w1 < self.w0))
 
     @property
     def screened(self) -> bool:
         """Whether :func:`stop_time` takes the screened grid search."""
-        return self.screen > 0 and self.n_brackets == 1 and self.w1 < self.w0
+        return self._shape[1]
 
     @property
     def n_brackets(self) -> int:
-        b = self.brackets if self.brackets is not None else (1 if self.w1 <= self.w0 else 2)
-        return min(b, self.grid - 1)
+        return self._shape[0]
 
     def grid_points(self, dtype=jnp.float64) -> jax.Array:
         """The (grid,) log-spaced stop times (s), exactly t_min first and t_wc last."""
