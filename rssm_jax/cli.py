@@ -44,6 +44,8 @@ def main(argv=None) -> int:
             "device on a CPU)",
         )
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
+        p.add_argument("--force", action="store_true",
+                       help="replace the results of another config in the --out folder")
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
     p = sub.add_parser("show", help="animate one run of a study and save its trace")
@@ -60,13 +62,21 @@ def main(argv=None) -> int:
     p.add_argument("--fps", type=int, default=10)
     p.add_argument("--view3d", action="store_true", help="add a 3-D view rendered by "
                    "MuJoCo (needs MUJOCO_GL=egl or osmesa)")
+    for p in sub.choices.values():
+        p.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
+                       help="override a config key (repeatable), e.g. human.speed=1.3 or "
+                       "sweep.safety.reaction_time=[0.005,0.01]; with show, pins a sweep's "
+                       "key to one of its values")
     args = ap.parse_args(argv)
 
     # Validate before jax starts: a bad config fails in a second and writes nothing.
     from rssm_jax.config import ConfigError, load_config
 
     try:
-        cfg = load_config(args.config)
+        if args.cmd == "show":
+            cfg, args.point = _pinned(args.config, args.set)
+        else:
+            cfg = load_config(args.config, args.set)
         for key in ("runs", "chunk_runs", "slots"):
             if getattr(args, key, None) is not None:
                 cfg = cfg.replace("study", **{key: getattr(args, key)})
@@ -96,8 +106,15 @@ def main(argv=None) -> int:
 
     try:  # combinations of keys that each pass alone (v_h below the human's speed, ...)
         robot = cfg.robot()
-        cfg.sim(robot)
+        for point in cfg.variants():
+            one = cfg.variant(point) if point else cfg
+            try:
+                one.sim(robot)
+            except ConfigError as e:
+                raise ConfigError(f"sweep point {point}: {e}" if point else str(e)) from None
         cfg.task(robot)
+        if args.cmd == "robustness" and cfg.axes:
+            raise ConfigError("[sweep]: robustness runs one setting; remove the [sweep] table")
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -115,12 +132,23 @@ def main(argv=None) -> int:
                 raise ConfigError(f"--robots: {args.robots} is outside [1, 100000]")
             prov = run_robustness(cfg, args.out, args.robots, devices=devices, progress=say)
         else:
-            prov = run_study(cfg, args.out, devices=devices, progress=say)
+            prov = run_study(cfg, args.out, devices=devices, progress=say, force=args.force)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
+
+
+def _pinned(path, sets):
+    """``show``'s config and sweep point: a ``--set`` of a swept key pins it to one of its
+    values (every axis needs one); the others override as in ``run``."""
+    from rssm_jax.config import load_config
+
+    axes = load_config(path).axes
+    pins = [s for s in sets if s.partition("=")[0].strip() in axes]
+    cfg = load_config(path, [s for s in sets if s not in pins])
+    return cfg, cfg.point(pins)
 
 
 def _show(cfg, args) -> int:
@@ -132,13 +160,14 @@ def _show(cfg, args) -> int:
     from rssm_jax.replay import check_row, replay
 
     t0 = time.perf_counter()
-    stem = f"bound_{args.bound:g}_run_{args.run}"
+    tag = "".join(f"{k}_{v}_" for k, v in args.point.items()).replace(" ", "")
+    stem = f"{tag}bound_{args.bound:g}_run_{args.run}"
     out = args.out or os.path.join("results", cfg.name, "show", f"{stem}.gif")
     if not out.endswith((".gif", ".mp4")):
         print(f"error: --out: {out!r}: expected a .gif or .mp4 file", file=sys.stderr)
         return 2
     try:
-        trace = replay(cfg, args.bound, args.run)
+        trace = replay(cfg, args.bound, args.run, point=args.point)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -153,7 +182,10 @@ def _show(cfg, args) -> int:
     status = 0
     if os.path.isfile(runs_csv):
         df = pd.read_csv(runs_csv)
-        hit = df[(abs(df["payload_bound_kg"] - args.bound) < 1e-12) & (df["run"] == args.run)]
+        pick = (abs(df["payload_bound_kg"] - args.bound) < 1e-12) & (df["run"] == args.run)
+        for key in cfg.axes:  # the sweep point's columns
+            pick &= df[key].astype(str) == str(row[key]) if key in df else False
+        hit = df[pick]
         if hit.empty:
             print(f"{runs_csv} has no row for this run; nothing to check against")
         else:

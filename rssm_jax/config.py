@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -141,6 +142,69 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "friction_eps": (0.05, _num(0.0, 10.0, lo_open=True)),
     },
 }
+
+
+# [sweep] varies keys of the other tables: "table.key" = [values], crossed (mode =
+# "product") or paired (mode = "zip"), each variant under every study.payload_bounds.
+# The robot, its tasks and the runs are shared by every variant, so that runs compare
+# pairwise across the variants; these keys are not swept.
+SWEEP_MODES = ("product", "zip")
+_UNSWEPT = ("study.name", "study.runs", "study.seed", "study.payload_bounds",
+            "study.chunk_runs", "study.slots", "robot.*", "task.*")
+
+
+def _sweep_key(key: str) -> tuple[str, str]:
+    table, _, name = key.partition(".")
+    if table not in SCHEMA or name not in SCHEMA[table]:
+        raise ConfigError(
+            f"sweep.\"{key}\": not a config key; expected \"table.key\", e.g. "
+            "\"human.speed\" or \"safety.reaction_time\""
+        )
+    if key in _UNSWEPT or f"{table}.*" in _UNSWEPT:
+        raise ConfigError(
+            f"sweep.\"{key}\": not sweepable (every variant shares the robot, the tasks and "
+            f"the runs: {', '.join(_UNSWEPT)}); study.payload_bounds is an axis already"
+        )
+    return table, name
+
+
+def _flat(sweep: dict) -> dict:
+    """[sweep] with dotted keys: an unquoted human.speed = [...] is a nested TOML table."""
+    flat = {}
+    for k, v in sweep.items():
+        if isinstance(v, dict):
+            flat.update({f"{k}.{k2}": v2 for k2, v2 in v.items()})
+        else:
+            flat[k] = v
+    return flat
+
+
+def _parse_sweep(raw) -> dict:
+    """The [sweep] table validated: {"mode": mode, "table.key": (values, ...), ...}."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"[sweep]: expected a table, got {raw!r}")
+    flat = _flat(raw)
+    mode = flat.pop("mode", "product")
+    if mode not in SWEEP_MODES:
+        raise ConfigError(f"sweep.mode: expected one of {list(SWEEP_MODES)}, got {mode!r}")
+    if not flat:
+        raise ConfigError('[sweep]: no axis; give "table.key" = [values, ...]')
+    out = {"mode": mode}
+    for key, vals in flat.items():
+        table, name = _sweep_key(key)
+        if not isinstance(vals, list | tuple) or not vals:
+            raise ConfigError(f'sweep."{key}": expected a non-empty list of values, got {vals!r}')
+        try:
+            vals = tuple(_check(table, name, v, SCHEMA[table][name][1]) for v in vals)
+        except ConfigError as e:
+            raise ConfigError(f"sweep: {e}") from None
+        if len(set(vals)) != len(vals):
+            raise ConfigError(f'sweep."{key}": values must be distinct, got {list(vals)}')
+        out[key] = vals
+    if mode == "zip" and len({len(v) for k, v in out.items() if k != "mode"}) > 1:
+        lens = {k: len(v) for k, v in out.items() if k != "mode"}
+        raise ConfigError(f"sweep.mode = \"zip\": the lists need one length, got {lens}")
+    return out
 
 
 def _range_text(spec) -> str:
@@ -273,6 +337,50 @@ class StudyConfig:
         return hashlib.sha256(blob).hexdigest()
 
     @property
+    def axes(self) -> tuple[str, ...]:
+        """The swept keys ("table.key"), in the [sweep] table's order; () for no sweep."""
+        return tuple(k for k in self.values.get("sweep", {}) if k != "mode")
+
+    def variants(self) -> list[dict]:
+        """The sweep's points, {"table.key": value} each, in order (the last axis varies
+        fastest); [{}] for no sweep."""
+        sweep = self.values.get("sweep", {})
+        lists = [sweep[k] for k in self.axes]
+        zipped = sweep.get("mode") == "zip"
+        combos = zip(*lists, strict=True) if zipped else itertools.product(*lists)
+        return [dict(zip(self.axes, c, strict=True)) for c in combos] if lists else [{}]
+
+    def point(self, pins) -> dict:
+        """The sweep point that ``pins`` (``"table.key=value"``, one per swept key) name;
+        a ConfigError lists the axes' values when a key is missing or a value is not
+        one of its axis'."""
+        point = {}
+        for item in pins:
+            key, _, text = item.partition("=")
+            key = key.strip()
+            table, _, name = key.partition(".")
+            point[key] = _check(table, name, _toml_value(text), SCHEMA[table][name][1])
+        if set(point) != set(self.axes) or point not in self.variants():
+            values = {k: list(self["sweep"][k]) for k in self.axes}
+            raise ConfigError(
+                f"--set: pin every swept key to one of its values ({values}), e.g. --set "
+                f"{self.axes[0]}={self['sweep'][self.axes[0]][0]}"
+            )
+        return point
+
+    def variant(self, point: dict) -> StudyConfig:
+        """The study of one sweep point: this config with ``point``'s keys set and no
+        [sweep]; a ConfigError names the point when its keys do not go together."""
+        vals = {t: dict(v) for t, v in self.values.items() if t != "sweep"}
+        for key, v in point.items():
+            table, name = key.split(".", 1)
+            vals[table][name] = v
+        try:
+            return parse_config(vals, self.root)
+        except ConfigError as e:
+            raise ConfigError(f"sweep point {_point_text(point)}: {e}") from None
+
+    @property
     def model_path(self) -> str | None:
         """The robot model file (absolute), or None for the built-in Panda."""
         model = self.values["robot"]["model"]
@@ -280,6 +388,8 @@ class StudyConfig:
 
     def replace(self, table: str, **kw) -> StudyConfig:
         vals = {t: dict(v) for t, v in self.values.items()}
+        if table == "sweep":
+            return parse_config({**vals, "sweep": kw}, self.root)
         for k, v in kw.items():
             if k not in SCHEMA[table]:
                 raise ConfigError(f"{table}.{k}: unknown key")
@@ -451,6 +561,18 @@ class StudyConfig:
         return sim
 
 
+def _toml_value(text: str):
+    """A ``--set`` value read as TOML (1.3, [1.0, 1.3], true, "x"), else the text itself."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _point_text(point: dict) -> str:
+    return ", ".join(f"{k} = {json.dumps(v)}" for k, v in point.items()) or "(no sweep)"
+
+
 def _model_files(path: str) -> list[str]:
     """The model file and, for MJCF, every file its ``<include>`` elements bring in."""
     import xml.etree.ElementTree as ET
@@ -475,8 +597,12 @@ def parse_config(raw: dict, root: str = ".") -> StudyConfig:
     if not isinstance(raw, dict):
         raise ConfigError(f"config: expected tables, got {type(raw).__name__}")
     for table in raw:
-        if table not in SCHEMA:
-            raise ConfigError(f"[{table}]: unknown table; allowed: {sorted(SCHEMA)}")
+        if table not in SCHEMA and table != "sweep":
+            raise ConfigError(
+                f"[{table}]: unknown table; allowed: {sorted(SCHEMA)} and [sweep]"
+            )
+        if table == "sweep":
+            continue
         if not isinstance(raw[table], dict):
             raise ConfigError(f"[{table}]: expected a table, got {raw[table]!r}")
         for key in raw[table]:
@@ -500,11 +626,21 @@ def parse_config(raw: dict, root: str = ".") -> StudyConfig:
             f"study.horizon_s: {values['study']['horizon_s']} is shorter than the task "
             f"(task.waypoints × task.segment_time = {t_n} s)"
         )
-    return StudyConfig(values, root)
+    if "sweep" in raw:
+        values["sweep"] = _parse_sweep(raw["sweep"])
+    cfg = StudyConfig(values, root)
+    if cfg.axes:  # each point's keys in range together (v_h below speed, t_min, ...)
+        for point in cfg.variants():
+            cfg.variant(point)
+    return cfg
 
 
-def load_config(path: str | os.PathLike) -> StudyConfig:
-    """Reads and validates a TOML study config; a missing file or bad TOML is a ConfigError."""
+def load_config(path: str | os.PathLike, overrides=()) -> StudyConfig:
+    """Reads and validates a TOML study config; a missing file or bad TOML is a ConfigError.
+
+    overrides: ``"table.key=value"`` strings (the CLI's ``--set``), each replacing one key
+    before validation; the value is read as TOML (``1.3``, ``[1.0, 1.3]``, ``true``), else
+    taken as a string. ``sweep.table.key=[...]`` sets a sweep axis."""
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ConfigError(f"{path}: no such config file")
@@ -513,4 +649,16 @@ def load_config(path: str | os.PathLike) -> StudyConfig:
             raw = tomllib.load(fh)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    for item in overrides:
+        key, eq, text = item.partition("=")
+        table, _, name = key.strip().partition(".")
+        if not eq or not table or not name:
+            raise ConfigError(f"--set {item!r}: expected table.key=value, e.g. human.speed=1.3")
+        value = _toml_value(text)
+        raw.setdefault(table, {})
+        if not isinstance(raw[table], dict):
+            raise ConfigError(f"--set {item!r}: [{table}] is not a table")
+        if table == "sweep":  # "sweep.human.speed" and a [sweep] human.speed are one axis
+            raw[table] = {k: v for k, v in _flat(raw[table]).items() if k != name}
+        raw[table][name] = value
     return parse_config(raw, os.path.dirname(os.path.abspath(path)))

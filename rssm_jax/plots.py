@@ -22,6 +22,7 @@ __all__ = [
     "render_3d",
     "fig5_boxplots",
     "fig6_boxplots",
+    "sweep_metrics",
     "fig2_stop_laws",
     "fig3_frames",
     "fig4_joint1",
@@ -124,6 +125,57 @@ def fig6_boxplots(runs, stem: str) -> list[str]:
     for a in ax.flat:
         a.set_xlabel("bound of the maximum payload [kg]")
         a.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, stem)
+
+
+# (column, label) of the metrics a sweep's figure shows; r_sz is the mean over the zones.
+_SWEEP_METRICS = (
+    ("ts_ms", "$t_s$ [ms]"),
+    ("r_sz", "$r_{sz}$, mean of the zones [m]"),
+    ("t_time_s", "T-TIME [s] (finished runs)"),
+    ("r_stops", "R-STOPS [no.]"),
+    ("min_clearance_m", "min clearance [m]"),
+)
+
+
+def sweep_metrics(runs, axes, stem: str) -> list[str]:
+    """A sweep's figure: each metric (rows: t_s, r_sz, T-TIME, R-STOPS, clearance) against
+    each swept key and the payload bound (columns). At each value of the key, a dot is
+    the mean over every run with that value (all other settings), the bar its 10-90 %
+    spread over the runs; thin lines join the means of each setting of the other keys.
+
+    runs: a DataFrame with the columns of a sweep's ``runs.csv``; axes: its swept columns.
+    """
+    runs = runs.copy()
+    runs["r_sz"] = runs[[c for c in runs.columns if c.startswith("r_sz_")]].mean(axis=1)
+    runs.loc[~runs["done"], "t_time_s"] = np.nan
+    keys = [*axes, "payload_bound_kg"]
+    fig, ax = plt.subplots(len(_SWEEP_METRICS), len(keys),
+                           figsize=(3.6 * len(keys), 2.4 * len(_SWEEP_METRICS)), squeeze=False)
+    for j, key in enumerate(keys):
+        values = list(dict.fromkeys(sorted(runs[key].unique())))
+        numeric = all(isinstance(v, int | float | np.number) for v in values)
+        x = np.asarray(values, float) if numeric else np.arange(len(values))
+        others = [k for k in keys if k != key]
+        for i, (col, label) in enumerate(_SWEEP_METRICS):
+            a = ax[i, j]
+            if others:
+                for _, g in runs.groupby(others):
+                    m = g.groupby(key)[col].mean().reindex(values)
+                    a.plot(x, m.to_numpy(), color="0.6", lw=0.7, alpha=0.6)
+            g = runs.groupby(key)[col]
+            mean = g.mean().reindex(values).to_numpy()
+            lo = g.quantile(0.1).reindex(values).to_numpy()
+            hi = g.quantile(0.9).reindex(values).to_numpy()
+            a.errorbar(x, mean, yerr=[mean - lo, hi - mean], fmt="o-", color="C0", capsize=3)
+            if not numeric:
+                a.set_xticks(x, [str(v) for v in values], fontsize=7)
+            a.grid(alpha=0.3)
+            if j == 0:
+                a.set_ylabel(label, fontsize=8)
+            if i == len(_SWEEP_METRICS) - 1:
+                a.set_xlabel("payload bound [kg]" if key == "payload_bound_kg" else key)
     fig.tight_layout()
     return _save(fig, stem)
 

@@ -73,8 +73,10 @@ def _check_run(cfg: StudyConfig, bound: float, run: int) -> None:
         raise ConfigError(f"--bound: {bound} is not one of study.payload_bounds {list(bounds)}")
 
 
-def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = None) -> Trace:
-    """Simulates run ``run`` of ``cfg`` under ``bound`` alone, recording everything."""
+def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = None,
+           point: dict | None = None) -> Trace:
+    """Simulates run ``run`` of ``cfg`` under ``bound`` (and sweep ``point``, see
+    :meth:`StudyConfig.point`) alone, recording everything."""
     from rssm_jax import study
     from rssm_jax.dynamics import ia_rnea, rnea
     from rssm_jax.human import human_capsules
@@ -82,13 +84,13 @@ def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = N
 
     _check_run(cfg, bound, run)
     robot = cfg.robot()
-    inputs = study.run_inputs(cfg, robot, bound, run)
-    simcfg = cfg.sim(robot)
+    inputs = study.run_inputs(cfg, robot, bound, run, point)
+    simcfg = (cfg.variant(point) if point else cfg).sim(robot)
     if horizon_s is not None:
         simcfg = dataclasses.replace(simcfg, horizon_s=horizon_s)
     simcfg = dataclasses.replace(simcfg, record_every=1, record_plant=True)
     metrics, rec = sim.simulate(inputs, robot, simcfg)
-    row = study.lane_rows(metrics, [0], [bound], range(run, run + 1))[0]
+    row = study.lane_rows(metrics, [0], [bound], range(run, run + 1), [point or {}])[0]
     rec = {k: np.asarray(v[0]) for k, v in rec.items()}
     one = jax.tree.map(lambda x: x[0], inputs)
     # The trace ends with the task: the check that found it done.
@@ -137,7 +139,9 @@ def check_row(row: dict, saved: dict, rtol: float = 1e-9) -> list[str]:
         if key not in saved:
             continue
         w = saved[key]
-        if isinstance(v, bool) or isinstance(v, int | np.integer):
+        if isinstance(v, str):  # a swept vector's JSON text
+            same = v == str(w)
+        elif isinstance(v, bool) or isinstance(v, int | np.integer):
             same = bool(v) == bool(w) if isinstance(v, bool) else int(v) == int(w)
         else:
             v, w = float(v), float(w)

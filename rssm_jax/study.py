@@ -22,6 +22,7 @@ against the widest box of the study (``docs/design.md`` §4).
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import json
 import os
 import platform
@@ -45,6 +46,7 @@ __all__ = [
     "batch_rows",
     "lane_rows",
     "run_inputs",
+    "sweep_batches",
     "tasks_of",
     "git_commit",
     "study_inputs",
@@ -126,8 +128,16 @@ def _keys(cfg: StudyConfig, runs: int):
 
 
 def _draw(cfg: StudyConfig, robot):
-    """The task sampler over a batch of keys, under the widest box of the study."""
-    widest = param_box(robot, cfg.uncertainty(max(cfg["study"]["payload_bounds"])))
+    """The task sampler over a batch of keys, under the widest box of the study (of each
+    distinct uncertainty of a sweep: a task passes under all of them)."""
+    top = max(cfg["study"]["payload_bounds"])
+    uncs = []
+    for point in cfg.variants():
+        u = (cfg.variant(point) if point else cfg).uncertainty(top)
+        if u not in uncs:
+            uncs.append(u)
+    boxes = [param_box(robot, u) for u in uncs]
+    widest = boxes[0] if len(boxes) == 1 else jax.tree.map(lambda *x: jnp.stack(x), *boxes)
     task = cfg.task(robot)
     return jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, task)))
 
@@ -190,33 +200,64 @@ def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
     return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
 
 
-def _batch_shapes(cfg: StudyConfig, robot, runs: range, lanes: int) -> sim.RunInputs:
+def _group_batch(variants, lane: dict, robot, paths, keys, runs: slice) -> sim.RunInputs:
+    """The batch of a group of sweep variants (variant-major, each as :func:`_batch`),
+    with the group's per-lane values (``lane``: {"part.field": (variants, ...)})."""
+    parts = [_batch(v, robot, paths, keys, runs) for v in variants]
+    inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    per = len(variants[0]["study"]["payload_bounds"]) * (runs.stop - runs.start)
+    rep = {k: jnp.repeat(jnp.asarray(v), per, axis=0) for k, v in lane.items()}
+    return dataclasses.replace(inputs, lane=rep)
+
+
+def _batch_shapes(variants, lane, robot, runs: range, lanes: int, widest) -> sim.RunInputs:
     """Shapes and dtypes (``jax.ShapeDtypeStruct``) of ``lanes`` lanes of
-    :func:`_batch`'s inputs, traced without drawing a task."""
-    R = cfg["study"]["runs"]
+    :func:`_group_batch`'s inputs, traced without drawing a task."""
+    R = widest["study"]["runs"]
 
     def batch():
-        keys = _keys(cfg, R)
-        return _batch(cfg, robot, _draw(cfg, robot)(keys).path, keys, slice(runs.start, runs.stop))
+        keys = _keys(widest, R)
+        paths = _draw(widest, robot)(keys).path
+        return _group_batch(variants, lane, robot, paths, keys, slice(runs.start, runs.stop))
 
     full = jax.eval_shape(batch)
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype), full)
 
 
-def run_inputs(cfg: StudyConfig, robot, bound: float, run: int) -> sim.RunInputs:
-    """RunInputs (1,) of run ``run`` under payload bound ``bound``, as the study builds
-    it: its task drawn alone from its own key (see :func:`tasks_of`)."""
+def _variants(cfg: StudyConfig) -> list[StudyConfig]:
+    """The study of each sweep point (the config itself when it sweeps nothing)."""
+    return [cfg.variant(p) if p else cfg for p in cfg.variants()]
+
+
+def run_inputs(cfg: StudyConfig, robot, bound: float, run: int,
+               point: dict | None = None) -> sim.RunInputs:
+    """RunInputs (1,) of run ``run`` under payload bound ``bound`` (and sweep ``point``),
+    as the study builds it: its task drawn alone from its own key (see :func:`tasks_of`)."""
     keys = _keys(cfg, cfg["study"]["runs"])[run : run + 1]
-    return _inputs(cfg, robot, tasks_of(cfg, robot, keys), keys, bound, slice(0, 1))
+    one = cfg.variant(point) if point else cfg
+    return _inputs(one, robot, tasks_of(cfg, robot, keys), keys, bound, slice(0, 1))
 
 
-def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
-    """Every run of ``cfg`` under every payload bound as one batch (runs × bounds lanes,
-    bound-major), as :func:`run_study` simulates them; for benchmarks."""
+def sweep_batches(cfg: StudyConfig, robot=None) -> list[tuple[sim.SimConfig, sim.RunInputs]]:
+    """Every run of ``cfg`` as :func:`run_study` simulates it with one chunk: a
+    (SimConfig, RunInputs) per batch of sweep variants that one program runs (one batch
+    without a sweep, runs × bounds lanes, bound-major); for benchmarks."""
     robot = cfg.robot() if robot is None else robot
     R = cfg["study"]["runs"]
     paths, keys = _tasks(cfg, robot, R)
-    return _batch(cfg, robot, paths, keys, slice(0, R))
+    vs = _variants(cfg)
+    return [
+        (base, _group_batch([vs[i] for i in idx], lane, robot, paths, keys, slice(0, R)))
+        for base, idx, lane in sim.lane_groups([v.sim(robot) for v in vs])
+    ]
+
+
+def study_inputs(cfg: StudyConfig, robot=None) -> sim.RunInputs:
+    """Every run of ``cfg`` (no sweep) under every payload bound as one batch (runs ×
+    bounds lanes, bound-major), as :func:`run_study` simulates them; for benchmarks."""
+    if cfg.axes:
+        raise ConfigError("study_inputs: the config has a [sweep]; use sweep_batches")
+    return sweep_batches(cfg, robot)[0][1]
 
 
 def _bar(progress, total):
@@ -235,13 +276,19 @@ def batch_rows(m: sim.RunMetrics, bounds, runs: range) -> list[dict]:
     return lane_rows(m, range(len(runs) * len(bounds)), bounds, runs)
 
 
-def lane_rows(m: sim.RunMetrics, lanes, bounds, runs: range) -> list[dict]:
-    """The runs.csv rows of metrics m (len(lanes),) of the given lanes of a
-    :func:`_batch` of ``runs`` (lane l: bound l // len(runs), run l % len(runs))."""
-    n, rows = len(runs), []
+def _point_columns(point: dict) -> dict:
+    """A sweep point's runs.csv columns: a number as it is, a vector as JSON text."""
+    return {k: json.dumps(list(v)) if isinstance(v, tuple) else v for k, v in point.items()}
+
+
+def lane_rows(m: sim.RunMetrics, lanes, bounds, runs: range, points=({},)) -> list[dict]:
+    """The runs.csv rows of metrics m (len(lanes),) of the given lanes of a chunk of
+    ``runs`` (lane l: sweep point l // (len(bounds) len(runs)) of ``points``, bound
+    l // len(runs) % len(bounds), run l % len(runs)); a column per swept key first."""
+    n, B, rows = len(runs), len(bounds), []
     for k, lane in enumerate(lanes):
-        bound, r = bounds[lane // n], runs[lane % n]
-        row = dict(payload_bound_kg=bound, run=r, ts_ms=float(m.ts_ms[k]))
+        point, bound, r = points[lane // (n * B)], bounds[lane // n % B], runs[lane % n]
+        row = dict(_point_columns(point), payload_bound_kg=bound, run=r, ts_ms=float(m.ts_ms[k]))
         for z in range(m.r_sz.shape[1]):
             row[f"r_sz_{z + 1}"] = float(m.r_sz[k, z])
         row["t_time_s"] = float(m.t_time_s[k])
@@ -263,30 +310,70 @@ def run_study(
     out_dir: str | None = None,
     devices=None,
     progress: Callable[[str], None] | None = None,
+    force: bool = False,
 ) -> dict:
     """Runs (or resumes) every chunk of ``cfg`` and writes the artefacts; returns the
-    provenance dict. ``progress`` receives one line per chunk event."""
+    provenance dict. ``progress`` receives one line per chunk event. A folder holding
+    another config's results is refused (a ConfigError) unless ``force``, which deletes
+    its chunks."""
     pending = []  # the first chunk's compile, running in a thread
     try:
-        return _run_study(cfg, out_dir, devices, progress, pending)
+        return _run_study(cfg, out_dir, devices, progress, pending, force)
     finally:
         # Return, also on an error, with no thread of ours still compiling, so that the
         # caller can exit normally.
         concurrent.futures.wait(pending)
 
 
-def _run_study(cfg, out_dir, devices, progress, pending: list) -> dict:
+def _claim(out_dir: str, cfg: StudyConfig, force: bool) -> None:
+    """Refuses ``out_dir`` when it holds another config's results: chunks of another
+    hash, or a provenance whose config differs in a key both configs have (a key only
+    one has is a schema of another version); ``force`` deletes the chunks instead."""
+    digest, why = cfg.digest(), None
+    chunk_dir = os.path.join(out_dir, "chunks")
+    names = sorted(os.listdir(chunk_dir)) if os.path.isdir(chunk_dir) else []
+    for name in names:
+        with open(os.path.join(chunk_dir, name)) as fh:
+            if json.load(fh).get("config_sha256") != digest:
+                why = f"{chunk_dir}/{name} is another config's chunk"
+                break
+    prov = os.path.join(out_dir, "provenance.json")
+    if why is None and os.path.isfile(prov):
+        with open(prov) as fh:
+            old = json.load(fh).get("config", {})
+        new = json.loads(json.dumps(cfg.values))
+        diff = [f"{t}.{k}" for t in old if t in new for k in old[t]
+                if k in new[t] and old[t][k] != new[t][k]]
+        diff += [t for t in ("sweep",) if (t in old) != (t in new)]
+        if diff:
+            why = f"{prov} was written by a config that differs in {', '.join(diff[:6])}"
+    if why is None:
+        return
+    if not force:
+        raise ConfigError(
+            f"{out_dir}: holds the results of another config ({why}); give another --out "
+            "(or study.name), or --force to replace them"
+        )
+    for name in names:
+        os.remove(os.path.join(chunk_dir, name))
+
+
+def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> dict:
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     chunk_dir = os.path.join(out_dir, "chunks")
+    _claim(out_dir, cfg, force)
     digest = cfg.digest()
     t0 = time.perf_counter()
     robot = cfg.robot()
     R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
+    points, variants = cfg.variants(), _variants(cfg)
     per = cfg["study"]["chunk_runs"] or R
-    simcfg = cfg.sim(robot)
+    groups = sim.lane_groups([v.sim(robot) for v in variants])
+    horizon = max(g[0].horizon_s for g in groups)
     slots = cfg["study"]["slots"] or None
+    V, B = len(variants), len(bounds)
     rows, todo = [], []
     for chunk, start in enumerate(range(0, R, per)):
         runs = range(start, min(R, start + per))
@@ -297,62 +384,77 @@ def _run_study(cfg, out_dir, devices, progress, pending: list) -> dict:
             say(f"runs {runs.start}-{runs.stop - 1}: resumed from {path}")
             continue
         partial = path[: -len(".json")] + ".partial.json"
-        # lane (bound-major, as _batch) -> its row
+        # lane (variant-major, then bound-major, as _group_batch) -> its row
         kept = {int(k): v for k, v in (_load(partial, digest) or {}).items()}
         if kept:
             say(f"runs {runs.start}-{runs.stop - 1}: {len(kept)} lanes resumed from {partial}")
         todo.append((path, runs, partial, kept))
+
+    def group_lanes(idx, n, kept):
+        """The lanes of a chunk of n runs that a group of variants still has to simulate."""
+        every = [v * B * n + j for v in idx for j in range(B * n)]
+        return np.array([lane for lane in every if lane not in kept], dtype=int), every
+
     compiled = None
-    # The first chunk's programs compile while the tasks are drawn
-    # and the inputs built; jax's cache then serves simulate(). (A chunk whose partial
-    # file holds every lane simulates nothing.)
-    left = [(r, len(r) * len(bounds) - len(k)) for _, r, _, k in todo]
-    first, n_first = next(((r, n) for r, n in left if n), (None, 0))
-    if n_first:
+    # The first batch's programs compile while the tasks are drawn and the inputs
+    # built; jax's cache then serves simulate(). (A chunk whose partial file holds
+    # every lane simulates nothing.)
+    first = next(
+        ((r, g, len(group_lanes(g[1], len(r), k)[0])) for _, r, _, k in todo for g in groups
+         if len(group_lanes(g[1], len(r), k)[0])),
+        None,
+    )
+    if first is not None:
+        r, (base, idx, lane), n_first = first
         ahead = concurrent.futures.ThreadPoolExecutor(1)
-        compiled = ahead.submit(
-            sim.compile_chunks, _batch_shapes(cfg, robot, first, n_first), robot, simcfg,
-            devices, slots,
-        )
+        shapes = _batch_shapes([variants[i] for i in idx], lane, robot, r, n_first, cfg)
+        compiled = ahead.submit(sim.compile_chunks, shapes, robot, base, devices, slots)
         pending.append(compiled)
         ahead.shutdown(wait=False)
     paths, keys = _tasks(cfg, robot, R)
     say(f"{R} tasks drawn ({time.perf_counter() - t0:.1f} s)")
-    bar = _bar(progress, len(todo) * simcfg.horizon_s)
+    bar = _bar(progress, len(todo) * len(groups) * horizon)
+    what = f"{B} bounds" + (f" x {V} variants" if cfg.axes else "")
     for path, runs, partial, kept in todo:
         n = len(runs)
-        lanes = np.array([i for i in range(n * len(bounds)) if i not in kept], dtype=int)
-        inputs = _batch(cfg, robot, paths, keys, slice(runs.start, runs.stop))
-        inputs = jax.tree.map(lambda x, lanes=lanes: x[lanes], inputs)
         tc = time.perf_counter()
-        seen = [0.0]
+        for gi, (base, idx, lane) in enumerate(groups):
+            lanes, every = group_lanes(idx, n, kept)
+            where = {global_lane: k for k, global_lane in enumerate(every)}
+            inputs = _group_batch([variants[i] for i in idx], lane, robot, paths, keys,
+                                  slice(runs.start, runs.stop))
+            inputs = jax.tree.map(lambda x, pick=[where[i] for i in lanes]: x[np.array(
+                pick, dtype=int)], inputs)
+            seen = [0.0]
+            batch = f" (batch {gi + 1}/{len(groups)})" if len(groups) > 1 else ""
 
-        def tick(t_sim, n_done, n, runs=runs, tc=tc, seen=seen):
-            line = (
-                f"runs {runs.start}-{runs.stop - 1} x {len(bounds)} bounds: simulated "
-                f"{t_sim:.1f} s, {n_done}/{n} done, {time.perf_counter() - tc:.0f} s"
-            )
-            if bar is None:
-                say(line)
-            else:
-                bar.update(t_sim - seen[0])
-                bar.set_postfix_str(f"{n_done}/{n} runs done")
-            seen[0] = t_sim
+            def tick(t_sim, n_done, n_lanes, runs=runs, tc=tc, seen=seen, batch=batch):
+                line = (
+                    f"runs {runs.start}-{runs.stop - 1} x {what}{batch}: simulated "
+                    f"{t_sim:.1f} s, {n_done}/{n_lanes} done, {time.perf_counter() - tc:.0f} s"
+                )
+                if bar is None:
+                    say(line)
+                else:
+                    bar.update(t_sim - seen[0])
+                    bar.set_postfix_str(f"{n_done}/{n_lanes} runs done{batch}")
+                seen[0] = t_sim
 
-        def finished(idx, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
-            done = lanes[idx]
-            kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs), strict=True))
-            _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
+            def finished(ix, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
+                done = lanes[ix]
+                kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs, points),
+                                strict=True))
+                _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
 
-        if compiled is not None:
-            compiled.result()
-            compiled = None
-        if lanes.size:
-            sim.simulate(inputs, robot, simcfg, devices=devices, progress=tick, slots=slots,
-                         on_done=finished)
-        if bar is not None:  # the loop exits once every run is done: skip the rest
-            bar.update(simcfg.horizon_s - seen[0])
-        new = [kept[i] for i in range(n * len(bounds))]
+            if compiled is not None:
+                compiled.result()
+                compiled = None
+            if lanes.size:
+                sim.simulate(inputs, robot, base, devices=devices, progress=tick,
+                             slots=slots, on_done=finished)
+            if bar is not None:  # the loop exits once every run is done: skip the rest
+                bar.update(horizon - seen[0])
+        new = [kept[i] for i in range(V * B * n)]
         _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
         if os.path.exists(partial):
             os.remove(partial)
@@ -362,17 +464,52 @@ def _run_study(cfg, out_dir, devices, progress, pending: list) -> dict:
         bar.close()
     import pandas as pd
 
-    df = pd.DataFrame(rows).sort_values(["payload_bound_kg", "run"]).reset_index(drop=True)
-    summary = summarise(df)
+    axes = list(cfg.axes)
+    df = pd.DataFrame(rows).sort_values([*axes, "payload_bound_kg", "run"], kind="stable")
+    df = df.reset_index(drop=True)
+    summary = summarise(df, axes)
     _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
     _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
-    paper = cfg.model_path is None  # the paper's values are the Panda's
-    _atomic_write(os.path.join(out_dir, "table1.md"), table1_markdown(summary, paper))
-    _atomic_write(os.path.join(out_dir, "table1.tex"), table1_latex(summary, paper))
-    from rssm_jax.plots import fig6_boxplots
+    paper = cfg.model_path is None and not axes  # the paper's values are the Panda's
+    md, tex = [], []
+    for point, sub in _per_point(summary, axes, points):
+        head = f"### {_point_title(point)}\n\n" if axes else ""
+        md.append(head + table1_markdown(sub, paper))
+        tex.append((f"% {_point_title(point)}\n" if axes else "") + table1_latex(sub, paper))
+    _atomic_write(os.path.join(out_dir, "table1.md"), "\n".join(md))
+    _atomic_write(os.path.join(out_dir, "table1.tex"), "\n".join(tex))
+    if axes:
+        from rssm_jax.plots import sweep_metrics
 
-    fig6_boxplots(df, os.path.join(out_dir, "fig6"))
-    return _write_provenance(out_dir, cfg, t0)
+        sweep_metrics(df, axes, os.path.join(out_dir, "sweep"))
+    else:
+        from rssm_jax.plots import fig6_boxplots
+
+        fig6_boxplots(df, os.path.join(out_dir, "fig6"))
+    extra = {}
+    if axes:
+        extra["sweep"] = dict(
+            mode=cfg["sweep"]["mode"], axes={k: list(cfg["sweep"][k]) for k in axes},
+            variants=V, batches=len(groups),
+            lane_fields=[sorted(g[2]) for g in groups],
+        )
+    return _write_provenance(out_dir, cfg, t0, **extra)
+
+
+def _point_title(point: dict) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in _point_columns(point).items())
+
+
+def _per_point(summary, axes, points):
+    """(point, its summary rows indexed by payload bound) for each sweep point; the
+    whole summary when nothing is swept."""
+    if not axes:
+        yield {}, summary
+        return
+    for point in points:
+        key = tuple(_point_columns(point).values())
+        sub = summary.xs(key if len(key) > 1 else key[0], level=list(range(len(axes))))
+        yield point, sub
 
 
 def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dict:
@@ -407,18 +544,21 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
     return prov
 
 
-def summarise(df):
-    """Means per payload bound (columns) of the Table 1 metrics, plus run counts."""
+def summarise(df, axes=()):
+    """Means per payload bound (rows; per swept key and bound for a sweep, ``axes`` the
+    swept columns) of the Table 1 metrics, plus run counts and the violation rate."""
     cols = [k for k, _, _ in _rows(_zones(df))]
+    keys = [*axes, "payload_bound_kg"]
+    by = keys if axes else "payload_bound_kg"
     done = df[df["done"]]
-    g = df.groupby("payload_bound_kg")
+    g = df.groupby(by)
     out = g[cols[:-2] + ["r_stops"]].mean()
-    out["t_time_s"] = done.groupby("payload_bound_kg")["t_time_s"].mean()
+    out["t_time_s"] = done.groupby(by)["t_time_s"].mean()
     out["runs"] = g.size()
     out["done"] = g["done"].sum()
     ratio_cols = [c for c in df.columns if c.startswith("max_ratio_")]
     violated = df[ratio_cols].max(axis=1) > 1.0  # a demanded torque beyond its limit
-    out["violation_rate"] = violated.groupby(df["payload_bound_kg"]).mean()
+    out["violation_rate"] = violated.groupby([df[c] for c in keys] if axes else df[by]).mean()
     return out
 
 

@@ -468,7 +468,8 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     torque on ``check_points`` nominal states per segment with ``ia_rnea(box, ...)``
     (max(|lo|, |hi|) <= torque_scale * tau_max) and the first that passes both is taken.
     ``box`` should be the widest uncertainty of the study, so the same task (same key)
-    serves every payload bound. If none passes, ``valid`` is False and the first
+    serves every payload bound; boxes stacked on a leading axis (a sweep over the
+    uncertainty) must each pass. If none passes, ``valid`` is False and the first
     candidate is returned.
     """
     from rssm_jax.dynamics import ia_rnea  # deferred: dynamics is only needed here
@@ -489,7 +490,7 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     idx = jnp.nonzero(vel_ok, size=M, fill_value=0)[0]
     picked = full[idx]  # (M, W + 1, n)
 
-    def torque_ok(w):
+    def torque_ok(w, box):
         q, qd, qdd = _segment_states(w, cfg.segment_time, cfg.check_points)
         flat = lambda x: x.reshape(-1, n)
         tau = jax.vmap(lambda a, b, c: ia_rnea(box, a, b, c, method=cfg.method))(
@@ -497,7 +498,12 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
         )
         return jnp.all(iv.abs_max(tau) <= cfg.torque_scale * box.nominal.tau_max)
 
-    ok = vel_ok[idx] & jax.lax.map(torque_ok, picked)
+    if box.mass.lo.ndim == 1:
+        ok_torque = jax.lax.map(lambda w: torque_ok(w, box), picked)
+    else:  # boxes stacked: the task must pass under each
+        ok_torque = jax.lax.map(lambda w: jnp.all(jax.vmap(lambda b: torque_ok(w, b))(box)),
+                                picked)
+    ok = vel_ok[idx] & ok_torque
     first = jnp.argmax(ok)
     path = Path(picked[first], jnp.asarray(cfg.segment_time, dtype))
     return TaskDraw(path, ok[first], jnp.sum(ok))
