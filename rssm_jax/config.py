@@ -2,7 +2,9 @@
 
 A config file has the tables ``[study]``, ``[robot]``, ``[task]``, ``[uncertainty]``,
 ``[human]``, ``[safety]``, ``[stop_time]`` and ``[plant]``; every key is optional and
-defaults to the paper's setting (or ``docs/design.md`` §8 where the paper is silent).
+defaults to the paper's setting (or ``docs/design.md`` §8 where the paper is silent). A key
+that sets a field of the library's configs (``SafetyConfig.t_r`` for
+``safety.reaction_time``, ...) takes that field's default.
 
 ``[robot]`` is the paper's Panda (Table A1) unless ``model`` names an MJCF (``.xml``) or
 URDF (``.urdf``) file, relative to the config file: ``joints`` or ``tool_site`` choose
@@ -23,7 +25,9 @@ The parsed :class:`StudyConfig` builds the library's configs: :meth:`StudyConfig
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -44,7 +48,27 @@ def _num(lo=None, hi=None, lo_open=False, integer=False):
     return dict(kind="int" if integer else "float", lo=lo, hi=hi, lo_open=lo_open)
 
 
-# (table, key) -> (default, spec). Ranges are inclusive unless lo_open.
+@dataclasses.dataclass(frozen=True)
+class _Field:
+    """The default of a key that sets a library dataclass's field: field ``name`` of the
+    class ``cls`` in ``rssm_jax/<module>.py``, where that default is written."""
+
+    module: str
+    cls: str
+    name: str
+
+
+_SIM = functools.partial(_Field, "simulate", "SimConfig")
+_TASK = functools.partial(_Field, "trajectory", "TaskConfig")
+_UNCERTAINTY = functools.partial(_Field, "robot", "Uncertainty")
+_HUMAN = functools.partial(_Field, "human", "HumanConfig")
+_SAFETY = functools.partial(_Field, "safety", "SafetyConfig")
+_SUPERVISOR = functools.partial(_Field, "supervisor", "SupervisorConfig")
+_STOP_TIME = functools.partial(_Field, "stoptime", "StopTimeConfig")
+_PLANT = functools.partial(_Field, "plant", "PlantConfig")
+
+# (table, key) -> (default, spec); a _Field stands for the default of the dataclass field
+# that the key sets, so that it is written in one place. Ranges are inclusive unless lo_open.
 SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
     "study": {
         "name": ("study", dict(kind="str")),
@@ -54,7 +78,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
             (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5),
             dict(kind="floats", lo=0.0, hi=20.0),
         ),
-        "horizon_s": (60.0, _num(0.0, 3600.0, lo_open=True)),
+        "horizon_s": (_SIM("horizon_s"), _num(0.0, 3600.0, lo_open=True)),
         "planning": ("ia_rnea", dict(kind="choice", choices=("ia_rnea", "nominal"))),
         "chunk_runs": (0, _num(0, 100_000, integer=True)),
         "slots": (0, _num(0, 100_000, integer=True)),
@@ -70,8 +94,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "base_radius": (0.10, _num(0.0, 5.0)),
     },
     "task": {
-        "waypoints": (5, _num(1, 50, integer=True)),
-        "segment_time": (2.0, _num(0.1, 60.0)),
+        "waypoints": (_TASK("n_waypoints"), _num(1, 50, integer=True)),
+        "segment_time": (_TASK("segment_time"), _num(0.1, 60.0)),
         # The ia_rnea method that verifies a task ("": stop_time.method).
         "method": ("", dict(kind="choice", choices=("", "naive", "barycentric", "regressor"))),
         # Waypoints are drawn in the middle range_fraction of each joint's box: q_lo..q_hi
@@ -79,68 +103,104 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         "range_fraction": (1.0, _num(0.0, 1.0, lo_open=True)),
         "q_lo": ((), dict(kind="vector", lo=-100.0, hi=100.0)),
         "q_hi": ((), dict(kind="vector", lo=-100.0, hi=100.0)),
-        "limit_margin": (0.1, _num(0.0, 1.0)),
+        "limit_margin": (_TASK("limit_margin"), _num(0.0, 1.0)),
     },
     "uncertainty": {
-        "mass": (0.05, _num(0.0, 1.0)),
-        "com": (0.025, _num(0.0, 1.0)),
-        "inertia": (0.05, _num(0.0, 1.0)),
-        "friction": (0.10, _num(0.0, 1.0)),
-        "armature": (0.05, _num(0.0, 1.0)),
-        "payload_com": ((0.0, 0.0, 0.05), dict(kind="vec3")),
-        "payload_radius_of_gyration": (0.05, _num(0.0, 1.0)),
+        # The relative bounds, each a half-width in [0, 1].
+        **{
+            key: (_UNCERTAINTY(key), _num(0.0, 1.0))
+            for key in ("mass", "com", "inertia", "friction", "armature")
+        },
+        "payload_com": (_UNCERTAINTY("payload_com"), dict(kind="vec3")),
+        "payload_radius_of_gyration": (_UNCERTAINTY("payload_radius_of_gyration"), _num(0.0, 1.0)),
     },
     "human": {
-        "speed": (1.6, _num(0.0, 5.0)),
-        "acceleration": (2.0, _num(0.0, 50.0, lo_open=True)),
-        "path_length": (2.0, _num(0.0, 20.0, lo_open=True)),
+        "speed": (_HUMAN("speed"), _num(0.0, 5.0)),
+        "acceleration": (_HUMAN("accel"), _num(0.0, 50.0, lo_open=True)),
+        "path_length": (_HUMAN("path_length"), _num(0.0, 20.0, lo_open=True)),
         # The walking line: its midpoint and direction in the base frame's x-y plane.
-        "origin": ((0.50, 0.0), dict(kind="vec", n=2, lo=-20.0, hi=20.0)),
-        "direction": ((0.0, 1.0), dict(kind="vec", n=2, lo=-1.0, hi=1.0)),
-        "floor_z": (-0.80, _num(-10.0, 10.0)),
-        "cycle_s": (10.0, _num(0.0, 600.0, lo_open=True)),
-        "turn_s": (2.0, _num(0.0, 60.0, lo_open=True)),
-        "head_radius": (0.12, _num(0.0, 1.0, lo_open=True)),
-        "chest_radius": (0.17, _num(0.0, 1.0, lo_open=True)),
-        "arm_radius": (0.06, _num(0.0, 1.0, lo_open=True)),
+        "origin": (_HUMAN("origin"), dict(kind="vec", n=2, lo=-20.0, hi=20.0)),
+        "direction": (_HUMAN("direction"), dict(kind="vec", n=2, lo=-1.0, hi=1.0)),
+        "floor_z": (_HUMAN("floor_z"), _num(-10.0, 10.0)),
+        "cycle_s": (_HUMAN("cycle_s"), _num(0.0, 600.0, lo_open=True)),
+        "turn_s": (_HUMAN("turn_s"), _num(0.0, 60.0, lo_open=True)),
+        "head_radius": (_HUMAN("head_radius"), _num(0.0, 1.0, lo_open=True)),
+        "chest_radius": (_HUMAN("chest_radius"), _num(0.0, 1.0, lo_open=True)),
+        "arm_radius": (_HUMAN("arm_radius"), _num(0.0, 1.0, lo_open=True)),
         # The posture (body frame, m): x forward, y left, z up above the floor.
-        "head_z": ((1.58, 1.68), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
-        "chest_z": ((1.05, 1.30), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
-        "shoulder": ((0.0, 0.20, 1.42), dict(kind="vec", n=3, lo=-1.0, hi=3.0)),
-        "upper_arm_length": (0.30, _num(0.0, 1.5)),
-        "forearm_length": (0.30, _num(0.0, 1.5)),
-        "upper_arm_dir": ((0.1, 0.25, -1.0), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
-        "forearm_dir": ((1.0, 0.15, 0.15), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
+        "head_z": (_HUMAN("head_z"), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
+        "chest_z": (_HUMAN("chest_z"), dict(kind="vec", n=2, lo=0.0, hi=3.0)),
+        "shoulder": (_HUMAN("shoulder"), dict(kind="vec", n=3, lo=-1.0, hi=3.0)),
+        "upper_arm_length": (_HUMAN("upper_arm_length"), _num(0.0, 1.5)),
+        "forearm_length": (_HUMAN("forearm_length"), _num(0.0, 1.5)),
+        "upper_arm_dir": (_HUMAN("upper_arm_dir"), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
+        "forearm_dir": (_HUMAN("forearm_dir"), dict(kind="vec", n=3, lo=-1e3, hi=1e3)),
     },
     "safety": {
-        "reaction_time": (0.005, _num(0.0, 1.0)),
-        "xi": (0.01, _num(0.0, 1.0)),
-        "r_v": (0.08, _num(0.0, 1.0)),
-        "v_h": (1.6, _num(0.0, 5.0)),
-        "restart_hysteresis": (0.05, _num(0.0, 1.0)),
-        "restart_time": (0.5, _num(0.0, 10.0, lo_open=True)),
+        "reaction_time": (_SAFETY("t_r"), _num(0.0, 1.0)),
+        "xi": (_SAFETY("xi"), _num(0.0, 1.0)),
+        "r_v": (_SAFETY("r_v"), _num(0.0, 1.0)),
+        "v_h": (_SAFETY("v_h"), _num(0.0, 5.0)),
+        "restart_hysteresis": (_SUPERVISOR("hysteresis"), _num(0.0, 1.0)),
+        "restart_time": (_SUPERVISOR("t_ramp"), _num(0.0, 10.0, lo_open=True)),
     },
     "stop_time": {
-        "grid": (32, _num(2, 1024, integer=True)),
-        "samples": (16, _num(2, 1024, integer=True)),
-        "newton_iters": (4, _num(0, 64, integer=True)),
-        "t_min": (0.005, _num(0.0, 10.0, lo_open=True)),
-        "t_wc": (0.5, _num(0.0, 10.0, lo_open=True)),
-        "w0": (1.0, _num(0.0, 1e6, lo_open=True)),
-        "w1": (0.1, _num(0.0, 1e6, lo_open=True)),
-        "mode": ("samples", dict(kind="choice", choices=("samples", "continuous"))),
-        "method": ("regressor", dict(kind="choice", choices=("naive", "barycentric", "regressor"))),
+        "grid": (_STOP_TIME("grid"), _num(2, 1024, integer=True)),
+        "samples": (_STOP_TIME("samples"), _num(2, 1024, integer=True)),
+        "newton_iters": (_STOP_TIME("newton_iters"), _num(0, 64, integer=True)),
+        "t_min": (_STOP_TIME("t_min"), _num(0.0, 10.0, lo_open=True)),
+        "t_wc": (_STOP_TIME("t_wc"), _num(0.0, 10.0, lo_open=True)),
+        "w0": (_STOP_TIME("w0"), _num(0.0, 1e6, lo_open=True)),
+        "w1": (_STOP_TIME("w1"), _num(0.0, 1e6, lo_open=True)),
+        "mode": (_STOP_TIME("mode"), dict(kind="choice", choices=("samples", "continuous"))),
+        "method": (
+            _STOP_TIME("method"),
+            dict(kind="choice", choices=("naive", "barycentric", "regressor")),
+        ),
         # The screened grid search (same result; 0: every grid point in full).
-        "screen": (1, _num(0, 1024, integer=True)),
+        "screen": (_STOP_TIME("screen"), _num(0, 1024, integer=True)),
     },
     "plant": {
-        "dt": (0.001, _num(0.0, 0.01, lo_open=True)),
-        "kp": (2500.0, _num(0.0, 1e7, lo_open=True)),
-        "kd": (100.0, _num(0.0, 1e5, lo_open=True)),
-        "saturate": (True, dict(kind="bool")),
-        "friction_eps": (0.05, _num(0.0, 10.0, lo_open=True)),
+        "dt": (_PLANT("dt"), _num(0.0, 0.01, lo_open=True)),
+        "kp": (_PLANT("kp"), _num(0.0, 1e7, lo_open=True)),
+        "kd": (_PLANT("kd"), _num(0.0, 1e5, lo_open=True)),
+        "saturate": (_PLANT("saturate"), dict(kind="bool")),
+        "friction_eps": (_PLANT("friction_eps"), _num(0.0, 10.0, lo_open=True)),
     },
 }
+
+
+@functools.cache
+def _field_defaults(module: str, cls: str) -> dict[str, ast.expr]:
+    """The default expressions of ``cls``'s fields as written in ``rssm_jax/<module>.py``,
+    read from the source because importing it would import jax, which the CLI must not
+    do before it has validated the config and set XLA's flags."""
+    with open(os.path.join(os.path.dirname(__file__), f"{module}.py"), encoding="utf-8") as fh:
+        tree = ast.parse(fh.read())
+    (node,) = (n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
+    out = {}
+    for stmt in node.body:
+        if isinstance(stmt, ast.AnnAssign) and stmt.value is not None:
+            value = stmt.value
+            if isinstance(value, ast.Call):  # _static(default=...), dataclasses.field(...)
+                value = next((k.value for k in value.keywords if k.arg == "default"), None)
+            if value is not None:
+                out[stmt.target.id] = value
+    return out
+
+
+@functools.cache
+def _defaults() -> dict[str, dict[str, Any]]:
+    """Every key's default, a _Field's evaluated from its dataclass's source."""
+    return {
+        table: {
+            key: ast.literal_eval(_field_defaults(d.module, d.cls)[d.name])
+            if isinstance(d, _Field)
+            else d
+            for key, (d, _) in keys.items()
+        }
+        for table, keys in SCHEMA.items()
+    }
 
 
 def _range_text(spec) -> str:
@@ -482,12 +542,12 @@ def parse_config(raw: dict, root: str = ".") -> StudyConfig:
         for key in raw[table]:
             if key not in SCHEMA[table]:
                 raise ConfigError(f"{table}.{key}: unknown key; allowed: {sorted(SCHEMA[table])}")
-    values = {}
+    values, defaults = {}, _defaults()
     for table, keys in SCHEMA.items():
         given = raw.get(table, {})
         values[table] = {
-            key: _check(table, key, given[key], spec) if key in given else default
-            for key, (default, spec) in keys.items()
+            key: _check(table, key, given[key], spec) if key in given else defaults[table][key]
+            for key, (_, spec) in keys.items()
         }
     st = values["stop_time"]
     if not st["t_min"] < st["t_wc"]:

@@ -20,6 +20,30 @@ def test_defaults_are_the_papers():
     assert load_config("configs/table1.toml").digest() != load_config("configs/quick.toml").digest()
 
 
+def test_dataclass_defaults_are_read_from_their_source_without_jax():
+    import dataclasses
+    import importlib
+
+    from rssm_jax.config import SCHEMA, _Field
+
+    values = parse_config({}).values
+    for table, keys in SCHEMA.items():
+        for key, (default, _) in keys.items():
+            if isinstance(default, _Field):
+                cls = getattr(importlib.import_module(f"rssm_jax.{default.module}"), default.cls)
+                field = {f.name: f for f in dataclasses.fields(cls)}[default.name]
+                assert values[table][key] == field.default, (table, key)
+                assert type(values[table][key]) is type(field.default), (table, key)
+    # The CLI validates a config before it sets XLA's flags and imports jax.
+    probe = (
+        "import sys; from rssm_jax.config import load_config; "
+        "load_config('configs/table1.toml'); print('jax' in sys.modules, 'mujoco' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.split() == ["False", "False"], out.stderr[-2000:]
+
+
 @pytest.mark.parametrize(
     "toml, message",
     [
