@@ -209,6 +209,10 @@ def _range_text(spec) -> str:
     return f"{left}{lo}, {hi}]"
 
 
+# The kinds whose value is taken as it is once it has the right type: kind -> (type, what).
+_TYPED = {"bool": (bool, "true or false"), "name": (str, "a name (a string)")}
+
+
 def _check(table: str, key: str, value, spec):
     where = f"{table}.{key}"
     kind = spec["kind"]
@@ -216,9 +220,10 @@ def _check(table: str, key: str, value, spec):
         if not isinstance(value, str) or not value or any(c in value for c in "/\\\0"):
             raise ConfigError(f"{where}: expected a non-empty name without '/', got {value!r}")
         return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+    if kind in _TYPED:
+        typ, what = _TYPED[kind]
+        if not isinstance(value, typ):
+            raise ConfigError(f"{where}: expected {what}, got {value!r}")
         return value
     if kind == "choice":
         if value not in spec["choices"]:
@@ -231,10 +236,6 @@ def _check(table: str, key: str, value, spec):
             raise ConfigError(
                 f"{where}: expected \"panda\" or a .xml (MJCF) / .urdf file, got {value!r}"
             )
-        return value
-    if kind == "name":
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a name (a string), got {value!r}")
         return value
     if kind == "names":
         if not isinstance(value, list | tuple) or not all(

@@ -594,15 +594,9 @@ def _from_model(m, who, joints, tool_site, tau_max, qd_max, velocity, payload_bo
 # --------------------------------------------------------------------------------------
 
 
-def from_mjcf(
-    xml_or_path,
-    joints=None,
-    tool_site: str | None = None,
-    tau_max=None,
-    qd_max=None,
-    payload_body: str = "payload",
-    flange_site: str = "flange",
-) -> RobotModel:
+def from_mjcf(xml_or_path, joints=None, tool_site: str | None = None, tau_max=None,
+              qd_max=None, payload_body: str = "payload",
+              flange_site: str = "flange") -> RobotModel:
     """A RobotModel from an MJCF file or string (see the module docstring).
 
     joints: the chain's hinge joints by name, base to tip; None: every hinge on the path
@@ -620,14 +614,8 @@ def from_mjcf(
     )
 
 
-def from_urdf(
-    xml_or_path,
-    joints=None,
-    tool_site: str | None = None,
-    tau_max=None,
-    qd_max=None,
-    flange_site: str = "flange",
-) -> RobotModel:
+def from_urdf(xml_or_path, joints=None, tool_site: str | None = None, tau_max=None,
+              qd_max=None, flange_site: str = "flange") -> RobotModel:
     """A RobotModel from a URDF file or string through MuJoCo's URDF compiler.
 
     As :func:`from_mjcf`; ``tool_site`` may name a link (its frame's origin), e.g. a
