@@ -20,6 +20,12 @@ def concrete(*xs) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
 
 
+def concrete_fields(obj) -> bool:
+    """Whether no field of the dataclass ``obj`` holds a tracer (static fields included,
+    which a pytree's leaves leave out)."""
+    return concrete(*(getattr(obj, f.name) for f in dataclasses.fields(obj)))
+
+
 def select(c, a, b):
     """The pytree a where c, else b, leaf by leaf (c broadcasts against every leaf)."""
     return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)

@@ -58,7 +58,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rssm_jax._util import concrete
+from rssm_jax._util import concrete, concrete_fields
 from rssm_jax._util import static as _static
 from rssm_jax.geometry import Capsule
 from rssm_jax.trajectory import P1_MAX
@@ -197,7 +197,7 @@ def _parked(cfg: HumanConfig) -> bool:
 
 def _xp(cfg: HumanConfig):
     """numpy for a config of numbers, jax.numpy for one with per-lane fields (tracers)."""
-    return np if concrete(*(getattr(cfg, f.name) for f in dataclasses.fields(cfg))) else jnp
+    return np if concrete_fields(cfg) else jnp
 
 
 def _pose(cfg: HumanConfig, t, xp):

@@ -35,7 +35,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from rssm_jax import plant as plant_mod
-from rssm_jax import safety, supervisor
+from rssm_jax import safety, stoptime, supervisor
 from rssm_jax._util import select, with_fields
 from rssm_jax.human import HumanConfig, human_capsules, speed_bound
 from rssm_jax.robot import ParamBox, RobotModel, Uncertainty, panda, param_box, sample_params
@@ -51,6 +51,7 @@ __all__ = [
     "default_slots",
     "simulate",
     "compile_chunks",
+    "check_costs",
     "example_inputs",
 ]
 
@@ -590,6 +591,57 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
                 progress(t, q.n_done, R)
             q.clock = max(q.clock, t)
     return records
+
+
+def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
+                warm_s: float = 2.0, repeats: int = 5) -> dict:
+    """Seconds per supervisor check of the whole batch ``inputs`` (every lane at once on
+    the default device), and its parts, each a program of its own: ``check`` (a check
+    and the plant period after it, as a chunk runs them), ``solve`` (the stop-time solve
+    of every lane, as a stop from the law it follows), ``plant`` (the plant period) and
+    ``supervisor`` = check − solve − plant (the zones, the danger test, the state
+    machine). Measured from the state ``warm_s`` simulated seconds in, when the lanes
+    move; the median of ``repeats`` calls after a first (compiling) one."""
+    import time
+
+    cfg = SimConfig() if cfg is None else cfg
+    L = int(jax.tree.leaves(inputs)[0].shape[0])
+    pl = plant_mod.make_plant(nominal, cfg.plant)
+    fields, carry = _init_lanes(pl, nominal, inputs, cfg)
+    warm = max(1, round(warm_s / cfg.check_dt))
+    carry, _ = _run_chunk(carry, fields, inputs, jnp.zeros(L, jnp.int32), nominal, pl, cfg,
+                          warm)
+    data, sup, acc = carry
+    k = jnp.full(L, warm, jnp.int32)
+
+    def solve_one(s, i, k):
+        c = cfg.at_lane(i.lane)
+        t = (k * c.supervisor_period) * c.plant.dt
+        tr = stoptime.stop_transition(supervisor.law_timing(s.law, t + c.safety.t_r,
+                                                            c.supervisor))
+        return stoptime.transition_time(i.model, i.path, tr, s.ts_prev, c.stop_time)
+
+    def plant_one(d, a, s, i, f, k):
+        return _period(d, a, s, k, i, f, nominal, pl, cfg.at_lane(i.lane))[0]
+
+    solve = jax.jit(jax.vmap(solve_one))
+    plant = jax.jit(jax.vmap(plant_one))
+    calls = dict(
+        check=lambda: _run_chunk(carry, fields, inputs, k, nominal, pl, cfg, 1),
+        solve=lambda: solve(sup, inputs, k),
+        plant=lambda: plant(data, acc, sup, inputs, fields, k),
+    )
+    out = {}
+    for name, call in calls.items():
+        jax.block_until_ready(call())
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(call())
+            times.append(time.perf_counter() - t0)
+        out[name] = float(np.median(times))
+    out["supervisor"] = out["check"] - out["solve"] - out["plant"]
+    return out
 
 
 def example_inputs(runs: int, payload_kg: float = 1.0, seed: int = 0):

@@ -76,7 +76,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
-from rssm_jax._util import concrete, select
+from rssm_jax._util import concrete, concrete_fields, select
 from rssm_jax._util import static as _static
 from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, pi_of, rnea
 from rssm_jax.interval import Interval
@@ -1022,6 +1022,12 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
 _solve_jit = jax.jit(_solve)
 
 
+def _solver(cfg: StopTimeConfig):
+    """The jitted solve, or the plain one for a config with per-lane fields (tracers: no
+    jit cache key), traced into the batch's program."""
+    return _solve_jit if concrete_fields(cfg) else _solve
+
+
 def stop_time(
     model, path: Path, state: TimingState, ts_prev, cfg: StopTimeConfig | None = None
 ) -> StopTimeResult:
@@ -1037,7 +1043,7 @@ def stop_time(
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
     _raise_if_invalid("stop_time", path, state, ts_prev=ts_prev, cfg=cfg)
-    return _solve_jit(model, path, stop_transition(state), ts_prev, cfg)
+    return _solver(cfg)(model, path, stop_transition(state), ts_prev, cfg)
 
 
 def restart_time(
@@ -1071,4 +1077,4 @@ def transition_time(
     (flagged infeasible, and it keeps no batched search looping)."""
     cfg = StopTimeConfig() if cfg is None else cfg
     _check_model(model)
-    return _solve_jit(model, path, tr, ts_prev, cfg, active)
+    return _solver(cfg)(model, path, tr, ts_prev, cfg, active)

@@ -12,7 +12,7 @@ import pytest
 
 import rssm_jax
 from rssm_jax.cli import main
-from rssm_jax.config import load_config
+from rssm_jax.config import ConfigError, load_config
 from rssm_jax.study import run_study
 
 
@@ -129,3 +129,66 @@ def test_a_robot_from_a_model_file_runs_end_to_end(tmp_path):
     assert trace["plant_q"].shape == (5 * C, 6) and trace["human_a"].shape == (C, 6, 3)
     assert float(trace["row_t_time_s"]) == runs["t_time_s"].iloc[0]
     assert gif.stat().st_size > 10_000
+
+
+def test_a_sweep_in_one_batch_matches_each_point_run_alone(tmp_path):
+    """Two sweep points that differ in a human, safety, supervisor and stop-time key each
+    (per-lane values of one program) give the rows of each point run as its own study:
+    integers and flags equal, floats within 1e-9."""
+    cfg = load_config("configs/quick.toml", [
+        "study.payload_bounds=[1.0]", "human.turn_s=2.1", 'sweep.mode="zip"',
+        "sweep.human.speed=[1.3, 1.6]", "sweep.human.origin=[[0.5, 0.1], [0.5, 0.0]]",
+        "sweep.safety.reaction_time=[0.02, 0.005]", "sweep.safety.restart_hysteresis=[0.08, 0.05]",
+        "sweep.stop_time.w1=[0.3, 0.1]",
+    ])
+    points = cfg.variants()
+    assert len(points) == 2 and points[0]["human.origin"] == (0.5, 0.1)
+    prov = run_study(cfg, str(tmp_path / "sweep"))
+    assert prov["sweep"]["batches"] == 1 and prov["sweep"]["variants"] == 2
+    assert set(prov["sweep"]["lane_fields"][0]) == {
+        "human.speed", "human.origin", "safety.t_r", "supervisor.hysteresis", "stop_time.w1"}
+    runs = pd.read_csv(tmp_path / "sweep" / "runs.csv")
+    assert list(runs.columns[:7]) == [*cfg.axes, "payload_bound_kg", "run"]
+    summary = pd.read_csv(tmp_path / "sweep" / "summary.csv")
+    assert len(summary) == 2 and list(summary.columns[:6]) == [*cfg.axes, "payload_bound_kg"]
+    assert (tmp_path / "sweep" / "sweep.png").stat().st_size > 10_000
+    for i, point in enumerate(points):
+        alone = run_study(cfg.variant(point), str(tmp_path / f"alone_{i}"))
+        assert "sweep" not in alone
+        mine = runs[runs["human.speed"] == point["human.speed"]].drop(columns=list(cfg.axes))
+        ref = pd.read_csv(tmp_path / f"alone_{i}" / "runs.csv")
+        assert len(mine) == len(ref) == 2
+        for col in ref.columns:
+            a, b = mine[col].to_numpy(), ref[col].to_numpy()
+            if b.dtype.kind == "f":
+                np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9, err_msg=col)
+            else:
+                assert np.array_equal(a, b), col
+    # The two points differ: the slower, nearer human and the longer reaction time show.
+    assert not np.allclose(runs["ts_ms"][:2], runs["ts_ms"][2:])
+
+
+def test_a_folder_of_another_config_is_refused_unless_forced(tmp_path):
+    out = tmp_path / "study"
+    (out / "chunks").mkdir(parents=True)
+    (out / "chunks" / "chunk_0000.json").write_text(json.dumps({"config_sha256": "x"}))
+    cfg = load_config("configs/quick.toml")
+    with pytest.raises(ConfigError, match="holds the results of another config.*--force"):
+        run_study(cfg, str(out))
+    (out / "chunks" / "chunk_0000.json").unlink()
+    other = load_config("configs/quick.toml", ["human.speed=1.5"])
+    (out / "provenance.json").write_text(json.dumps({"config": json.loads(json.dumps(
+        other.values))}))
+    with pytest.raises(ConfigError, match="differs in human.speed"):
+        run_study(cfg, str(out))
+    # A provenance of an older schema (a key gone, keys added since) is the same config.
+    old = json.loads(json.dumps(cfg.values))
+    old["study"]["robot"] = "panda"
+    del old["human"]["origin"]
+    (out / "provenance.json").write_text(json.dumps({"config": old}))
+    from rssm_jax.study import _claim
+
+    _claim(str(out), cfg, force=False)
+    (out / "chunks" / "chunk_0000.json").write_text(json.dumps({"config_sha256": "x"}))
+    _claim(str(out), cfg, force=True)
+    assert not (out / "chunks" / "chunk_0000.json").exists()
