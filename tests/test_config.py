@@ -185,3 +185,52 @@ def test_study_without_valid_tasks_exits_with_its_error(tmp_path):
     assert out.returncode == 2, out.stderr[-2000:]
     assert "error: task: no valid task for runs [0, 1]" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize(
+    "sets, message",
+    [
+        (["sweep.human.speed=[1.0, 9.0]"], r"sweep: human.speed: 9.0 is outside \[0.0, 5.0\]"),
+        (["sweep.study.runs=[1, 2]"], r'sweep."study.runs": not sweepable'),
+        (['sweep.robot.model=["a.xml"]'], r'sweep."robot.model": not sweepable'),
+        (["sweep.human.sped=[1.0]"], r'sweep."human.sped": not a config key'),
+        (["sweep.human.speed=[1.0, 1.0]"], r'sweep."human.speed": values must be distinct'),
+        (["sweep.human.speed=1.0"], r'sweep."human.speed": expected a non-empty list'),
+        (['sweep.mode="zip"', "sweep.xi=[0.1]"], r'sweep."xi": not a config key'),
+        (['sweep.mode="zip"', "sweep.safety.xi=[0.1]", "sweep.human.speed=[1.0, 1.6]"],
+         r'sweep.mode = "zip": the lists need one length'),
+        (['sweep.mode="cross"', "sweep.safety.xi=[0.1]"], r"sweep.mode: expected one of"),
+        (["human.speed"], r"--set 'human.speed': expected table.key=value"),
+        (["human.speed=fast"], r"human.speed: expected a number, got 'fast'"),
+        (["stop_time.t_min=0.6"], r"stop_time.t_min: 0.6 must be below stop_time.t_wc"),
+    ],
+)
+def test_sweeps_and_overrides_name_the_bad_key(sets, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config("configs/quick.toml", sets)
+
+
+def test_a_sweep_crosses_or_zips_its_axes_and_overrides_replace_keys():
+    sets = ["sweep.safety.reaction_time=[0.005, 0.01]", "sweep.human.speed=[1.3, 1.6]"]
+    cfg = load_config("configs/quick.toml", [*sets, "human.turn_s=2.1"])
+    assert cfg.axes == ("safety.reaction_time", "human.speed")
+    assert cfg.variants() == [
+        {"safety.reaction_time": 0.005, "human.speed": 1.3},
+        {"safety.reaction_time": 0.005, "human.speed": 1.6},
+        {"safety.reaction_time": 0.01, "human.speed": 1.3},
+        {"safety.reaction_time": 0.01, "human.speed": 1.6},
+    ]
+    one = cfg.variant(cfg.variants()[2])
+    assert one.axes == () and one["safety"]["reaction_time"] == 0.01
+    assert one["human"]["turn_s"] == 2.1 and one["study"]["runs"] == 2
+    zipped = load_config("configs/quick.toml", [*sets, 'sweep.mode="zip"'])
+    assert [tuple(p.values()) for p in zipped.variants()] == [(0.005, 1.3), (0.01, 1.6)]
+    assert zipped.digest() != cfg.digest() != load_config("configs/quick.toml").digest()
+    # show pins a point with --set; a value off the axis, or an axis left free, is refused.
+    assert cfg.point(["human.speed=1.6", "safety.reaction_time=0.01"]) == cfg.variants()[3]
+    for pins in (["human.speed=1.6"], ["human.speed=1.5", "safety.reaction_time=0.01"]):
+        with pytest.raises(ConfigError, match="pin every swept key to one of its values"):
+            cfg.point(pins)
+    # A point whose keys do not go together is named.
+    with pytest.raises(ConfigError, match="sweep point .*stop_time.t_wc = 0.004"):
+        load_config("configs/quick.toml", ["sweep.stop_time.t_wc=[0.5, 0.004]"])

@@ -346,3 +346,16 @@ def test_bad_task_inputs(robot, box):
         make_path(np.zeros((1, 7)))
     p = make_path(np.zeros((6, 7)), 2.0)
     assert isinstance(p, Path) and float(p.duration) == 10.0
+
+
+def test_sample_task_under_stacked_boxes_passes_each(robot, box):
+    """Boxes stacked on a leading axis (a sweep's uncertainties): a candidate passes only
+    under all of them, so the task is the one of the widest box when it is among them."""
+    wide = param_box(robot, Uncertainty(mass=0.4, inertia=0.4, payload_mass=(0.0, 3.0)))
+    both = jax.tree.map(lambda a, b: jnp.stack([a, b]), box, wide)
+    keys = jax.random.split(jax.random.PRNGKey(5), 6)
+    draw = lambda b: jax.jit(jax.vmap(lambda k: sample_task(k, robot, b)))(keys)
+    stacked, alone, under_wide = draw(both), draw(box), draw(wide)
+    np.testing.assert_array_equal(stacked.path.waypoints, under_wide.path.waypoints)
+    np.testing.assert_array_equal(stacked.valid, under_wide.valid)
+    assert np.all(np.asarray(stacked.n_valid) <= np.asarray(alone.n_valid))
