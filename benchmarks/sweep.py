@@ -91,7 +91,8 @@ def main(argv=None):
         worst = max(worst, w)
     with open(os.path.join(out, "batched", "provenance.json")) as fh:
         prov = json.load(fh)
-    check_dt = 0.005  # the 200 Hz supervisor of the config
+    plant = prov["config"]["plant"]["dt"]
+    check_dt = 5 * plant  # the supervisor's 200 Hz: a check every 5 plant steps
     t_end = np.where(batched["done"], batched["t_time_s"], prov["config"]["study"]["horizon_s"])
     lane_checks = float(np.sum(np.round(t_end / check_dt)))
     info = dict(

@@ -44,8 +44,9 @@ def main(argv=None) -> int:
             "device on a CPU)",
         )
         p.add_argument("--device", choices=("cpu", "gpu"), default=None)
-        p.add_argument("--force", action="store_true",
-                       help="replace the results of another config in the --out folder")
+        if name == "run":
+            p.add_argument("--force", action="store_true",
+                           help="replace the results of another config in the --out folder")
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
     p = sub.add_parser("show", help="animate one run of a study and save its trace")
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
     p.add_argument("--run", type=int, required=True, help="its run number (runs.csv 'run')")
     p.add_argument("--out", default=None,
                    help="animation (.gif, or .mp4 with ffmpeg); default "
-                   "results/<name>/show/bound_<B>_run_<I>.gif")
+                   "results/<name>/show/[<swept key>_<value>_...]bound_<B>_run_<I>.gif")
     p.add_argument("--results", default=None,
                    help="the study's results folder to check against (default results/<name>)")
     p.add_argument("--every", type=int, default=None, help="checks per frame (default: "
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
     for p in sub.choices.values():
         p.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
                        help="override a config key (repeatable), e.g. human.speed=1.3 or "
-                       "sweep.safety.reaction_time=[0.005,0.01]; with show, pins a sweep's "
+                       "'sweep.safety.reaction_time=[0.005,0.01]'; with show, pins a sweep's "
                        "key to one of its values")
     args = ap.parse_args(argv)
 
@@ -106,10 +107,9 @@ def main(argv=None) -> int:
 
     try:  # combinations of keys that each pass alone (v_h below the human's speed, ...)
         robot = cfg.robot()
-        for point in cfg.variants():
-            one = cfg.variant(point) if point else cfg
+        for point in cfg.points():
             try:
-                one.sim(robot)
+                cfg.variant(point).sim(robot)
             except ConfigError as e:
                 raise ConfigError(f"sweep point {point}: {e}" if point else str(e)) from None
         cfg.task(robot)
@@ -145,10 +145,10 @@ def _pinned(path, sets):
     values (every axis needs one); the others override as in ``run``."""
     from rssm_jax.config import load_config
 
-    axes = load_config(path).axes
+    axes = load_config(path, [s for s in sets if s.startswith("sweep.")]).axes
     pins = [s for s in sets if s.partition("=")[0].strip() in axes]
     cfg = load_config(path, [s for s in sets if s not in pins])
-    return cfg, cfg.point(pins)
+    return cfg, cfg.pinned(pins)
 
 
 def _show(cfg, args) -> int:
@@ -199,7 +199,8 @@ def _show(cfg, args) -> int:
     else:
         print(f"no {runs_csv}: nothing to check against")
     npz = trace.save(os.path.splitext(out)[0] + ".npz")
-    title = f"{cfg.name}: run {args.run}, payload ≤ {args.bound:g} kg"
+    title = f"{cfg.name}: run {args.run}, payload ≤ {args.bound:g} kg" + "".join(
+        f", {k} = {v}" for k, v in args.point.items())
     try:
         animate_run(trace.arrays, out, every=args.every, fps=args.fps, title=title,
                     robot=trace.robot if args.view3d else None)

@@ -391,6 +391,8 @@ class StudyConfig:
         """sha256 of the canonical JSON of the values and, for a model file, of its
         content (the provenance's config hash)."""
         blob = json.dumps(self.values, sort_keys=True).encode()
+        if self.axes:  # the axes' order orders the points, and so the lanes
+            blob += json.dumps(self.axes).encode()
         if self.model_path is not None:
             for path in _model_files(self.model_path):
                 with open(path, "rb") as fh:
@@ -402,7 +404,7 @@ class StudyConfig:
         """The swept keys ("table.key"), in the [sweep] table's order; () for no sweep."""
         return tuple(k for k in self.values.get("sweep", {}) if k != "mode")
 
-    def variants(self) -> list[dict]:
+    def points(self) -> list[dict]:
         """The sweep's points, {"table.key": value} each, in order (the last axis varies
         fastest); [{}] for no sweep."""
         sweep = self.values.get("sweep", {})
@@ -411,7 +413,7 @@ class StudyConfig:
         combos = zip(*lists, strict=True) if zipped else itertools.product(*lists)
         return [dict(zip(self.axes, c, strict=True)) for c in combos] if lists else [{}]
 
-    def point(self, pins) -> dict:
+    def pinned(self, pins) -> dict:
         """The sweep point that ``pins`` (``"table.key=value"``, one per swept key) name;
         a ConfigError lists the axes' values when a key is missing or a value is not
         one of its axis'."""
@@ -421,7 +423,7 @@ class StudyConfig:
             key = key.strip()
             table, _, name = key.partition(".")
             point[key] = _check(table, name, _toml_value(text), SCHEMA[table][name][1])
-        if set(point) != set(self.axes) or point not in self.variants():
+        if set(point) != set(self.axes) or point not in self.points():
             values = {k: list(self["sweep"][k]) for k in self.axes}
             raise ConfigError(
                 f"--set: pin every swept key to one of its values ({values}), e.g. --set "
@@ -431,7 +433,13 @@ class StudyConfig:
 
     def variant(self, point: dict) -> StudyConfig:
         """The study of one sweep point: this config with ``point``'s keys set and no
-        [sweep]; a ConfigError names the point when its keys do not go together."""
+        [sweep] (this config itself when it sweeps nothing); a ConfigError names the
+        point when its keys do not go together."""
+        if not self.axes:
+            return self
+        if set(point) != set(self.axes):
+            raise ConfigError(f"sweep point {_point_text(point)}: give every swept key "
+                              f"{list(self.axes)}")
         vals = {t: dict(v) for t, v in self.values.items() if t != "sweep"}
         for key, v in point.items():
             table, name = key.split(".", 1)
@@ -623,11 +631,15 @@ class StudyConfig:
 
 
 def _toml_value(text: str):
-    """A ``--set`` value read as TOML (1.3, [1.0, 1.3], true, "x"), else the text itself."""
+    """A ``--set`` value read as TOML (1.3, [1.0, 1.3], true, "x"), else as a number
+    (.5), else the text itself."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        return text
+        try:
+            return float(text)
+        except ValueError:
+            return text
 
 
 def _point_text(point: dict) -> str:
@@ -691,7 +703,7 @@ def parse_config(raw: dict, root: str = ".") -> StudyConfig:
         values["sweep"] = _parse_sweep(raw["sweep"])
     cfg = StudyConfig(values, root)
     if cfg.axes:  # each point's keys in range together (v_h below speed, t_min, ...)
-        for point in cfg.variants():
+        for point in cfg.points():
             cfg.variant(point)
     return cfg
 
@@ -722,4 +734,12 @@ def load_config(path: str | os.PathLike, overrides=()) -> StudyConfig:
         if table == "sweep":  # "sweep.human.speed" and a [sweep] human.speed are one axis
             raw[table] = {k: v for k, v in _flat(raw[table]).items() if k != name}
         raw[table][name] = value
+    swept = set(_flat(raw.get("sweep", {})) if isinstance(raw.get("sweep"), dict) else ())
+    for item in overrides:
+        key = item.partition("=")[0].strip()
+        if key in swept:
+            raise ConfigError(
+                f"--set {item!r}: {key} is swept, so every point sets it; give its axis with "
+                f"--set 'sweep.{key}=[...]'"
+            )
     return parse_config(raw, os.path.dirname(os.path.abspath(path)))

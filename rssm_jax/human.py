@@ -58,7 +58,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rssm_jax._util import concrete, concrete_fields
+from rssm_jax._util import concrete
 from rssm_jax._util import static as _static
 from rssm_jax.geometry import Capsule
 from rssm_jax.trajectory import P1_MAX
@@ -86,7 +86,8 @@ CAPSULE_NAMES = (
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class HumanConfig:
-    """The human's motion and body; every field static (hashable, validated once).
+    """The human's motion and body; every field static (hashable, validated once), and
+    each may be a batch's per-lane value (:meth:`rssm_jax.simulate.SimConfig.at_lane`).
 
     Motion (defaults): speed 1.6 m/s (ISO/TS 15066 walking speed, paper Sect. 4.1; 0
     parks the human), accel 2.0 m/s² (not in the paper: a brisk walking start/stop; the
@@ -195,9 +196,15 @@ def _parked(cfg: HumanConfig) -> bool:
     return concrete(cfg.speed) and cfg.speed == 0.0
 
 
-def _xp(cfg: HumanConfig):
-    """numpy for a config of numbers, jax.numpy for one with per-lane fields (tracers)."""
-    return np if concrete_fields(cfg) else jnp
+def _xp(cfg: HumanConfig, fields: tuple[str, ...]):
+    """numpy where the ``fields`` of ``cfg`` are numbers, jax.numpy where one is a
+    per-lane value (a tracer)."""
+    return np if concrete(*(getattr(cfg, f) for f in fields)) else jnp
+
+
+_BODY = ("shoulder", "upper_arm_dir", "forearm_dir", "upper_arm_length", "forearm_length",
+         "head_z", "chest_z")
+_RADII = ("head_radius", "chest_radius", "arm_radius")
 
 
 def _pose(cfg: HumanConfig, t, xp):
@@ -239,7 +246,7 @@ def _pose(cfg: HumanConfig, t, xp):
 def body_segments(cfg: HumanConfig) -> np.ndarray:
     """(6, 2, 3) capsule segment endpoints in the body frame (m), order CAPSULE_NAMES
     (numpy; jax.numpy for a config with per-lane fields)."""
-    xp = _xp(cfg)
+    xp = _xp(cfg, _BODY)
     sh_l = xp.asarray(cfg.shoulder)
     mirror = np.array([1.0, -1.0, 1.0])
     du = xp.asarray(cfg.upper_arm_dir) / xp.linalg.norm(xp.asarray(cfg.upper_arm_dir))
@@ -260,7 +267,7 @@ def body_segments(cfg: HumanConfig) -> np.ndarray:
 
 
 def _radii(cfg: HumanConfig) -> np.ndarray:
-    return _xp(cfg).array([cfg.head_radius, cfg.chest_radius] + [cfg.arm_radius] * 4)
+    return _xp(cfg, _RADII).array([cfg.head_radius, cfg.chest_radius] + [cfg.arm_radius] * 4)
 
 
 def _world(P, pos, heading, xp):

@@ -64,9 +64,12 @@ class Trace:
         return path if path.endswith(".npz") else path + ".npz"
 
 
-def _check_run(cfg: StudyConfig, bound: float, run: int) -> None:
-    """Refuses a run or bound the study does not have (a ConfigError naming the flag)."""
+def _check_run(cfg: StudyConfig, bound: float, run: int, point) -> None:
+    """Refuses a run, bound or sweep point the study does not have (a ConfigError naming
+    the flag)."""
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
+    if (point or {}) not in cfg.points():
+        raise ConfigError(f"--set: {point} is not a point of the sweep over {list(cfg.axes)}")
     if not 0 <= run < R:
         raise ConfigError(f"--run: {run} is outside [0, {R - 1}] (study.runs = {R})")
     if not any(abs(bound - b) < 1e-12 for b in bounds):
@@ -82,10 +85,10 @@ def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = N
     from rssm_jax.human import human_capsules
     from rssm_jax.safety import clearance, zone_segments
 
-    _check_run(cfg, bound, run)
+    _check_run(cfg, bound, run, point)
     robot = cfg.robot()
     inputs = study.run_inputs(cfg, robot, bound, run, point)
-    simcfg = (cfg.variant(point) if point else cfg).sim(robot)
+    simcfg = cfg.variant(point).sim(robot)
     if horizon_s is not None:
         simcfg = dataclasses.replace(simcfg, horizon_s=horizon_s)
     simcfg = dataclasses.replace(simcfg, record_every=1, record_plant=True)

@@ -597,8 +597,10 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
                 warm_s: float = 2.0, repeats: int = 5) -> dict:
     """Seconds per supervisor check of the whole batch ``inputs`` (every lane at once on
     the default device), and its parts, each a program of its own: ``check`` (a check
-    and the plant period after it, as a chunk runs them), ``solve`` (the stop-time solve
-    of every lane, as a stop from the law it follows), ``plant`` (the plant period) and
+    and the plant period after it, as a chunk runs them), ``solve`` (the check's
+    stop-time solve: a stop from the law in force for moving lanes, the restart ramp for
+    stopped ones, none for the others; a switch pending at the check is taken as made),
+    ``plant`` (the plant period) and
     ``supervisor`` = check − solve − plant (the zones, the danger test, the state
     machine). Measured from the state ``warm_s`` simulated seconds in, when the lanes
     move; the median of ``repeats`` calls after a first (compiling) one."""
@@ -615,11 +617,15 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
     k = jnp.full(L, warm, jnp.int32)
 
     def solve_one(s, i, k):
-        c = cfg.at_lane(i.lane)
+        c, st = cfg.at_lane(i.lane), cfg.at_lane(i.lane).stop_time
         t = (k * c.supervisor_period) * c.plant.dt
-        tr = stoptime.stop_transition(supervisor.law_timing(s.law, t + c.safety.t_r,
-                                                            c.supervisor))
-        return stoptime.transition_time(i.model, i.path, tr, s.ts_prev, c.stop_time)
+        law, wait = s.next_law, s.mode == supervisor.STOPPED
+        tr = select(wait, stoptime.restart_transition(supervisor.law_timing(
+            law, t, c.supervisor).gamma, c.supervisor.t_n, c.supervisor.t_ramp, st),
+            stoptime.stop_transition(supervisor.law_timing(law, t + c.safety.t_r, c.supervisor)))
+        active = wait | (s.mode == supervisor.MOVING) | (s.mode == supervisor.RESTARTING)
+        return stoptime.transition_time(i.model, i.path, tr, jnp.where(wait, st.t_min,
+                                        s.ts_prev), st, active=active)
 
     def plant_one(d, a, s, i, f, k):
         return _period(d, a, s, k, i, f, nominal, pl, cfg.at_lane(i.lane))[0]

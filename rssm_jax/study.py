@@ -132,8 +132,8 @@ def _draw(cfg: StudyConfig, robot):
     distinct uncertainty of a sweep: a task passes under all of them)."""
     top = max(cfg["study"]["payload_bounds"])
     uncs = []
-    for point in cfg.variants():
-        u = (cfg.variant(point) if point else cfg).uncertainty(top)
+    for point in cfg.points():
+        u = cfg.variant(point).uncertainty(top)
         if u not in uncs:
             uncs.append(u)
     boxes = [param_box(robot, u) for u in uncs]
@@ -224,18 +224,24 @@ def _batch_shapes(variants, lane, robot, runs: range, lanes: int, widest) -> sim
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype), full)
 
 
-def _variants(cfg: StudyConfig) -> list[StudyConfig]:
-    """The study of each sweep point (the config itself when it sweeps nothing)."""
-    return [cfg.variant(p) if p else cfg for p in cfg.variants()]
-
-
 def run_inputs(cfg: StudyConfig, robot, bound: float, run: int,
                point: dict | None = None) -> sim.RunInputs:
     """RunInputs (1,) of run ``run`` under payload bound ``bound`` (and sweep ``point``),
     as the study builds it: its task drawn alone from its own key (see :func:`tasks_of`)."""
     keys = _keys(cfg, cfg["study"]["runs"])[run : run + 1]
-    one = cfg.variant(point) if point else cfg
+    one = cfg.variant(point or {})
     return _inputs(one, robot, tasks_of(cfg, robot, keys), keys, bound, slice(0, 1))
+
+
+def _lane_groups(variants, robot) -> list[tuple[sim.SimConfig, list[int], dict]]:
+    """:func:`rssm_jax.simulate.lane_groups` of the variants' SimConfigs, apart for each
+    study.planning (its planning model, a ParamBox or a RobotModel, is another input)."""
+    out = []
+    for planning in dict.fromkeys(v["study"]["planning"] for v in variants):
+        idx = [i for i, v in enumerate(variants) if v["study"]["planning"] == planning]
+        for base, sub, lane in sim.lane_groups([variants[i].sim(robot) for i in idx]):
+            out.append((base, [idx[j] for j in sub], lane))
+    return out
 
 
 def sweep_batches(cfg: StudyConfig, robot=None) -> list[tuple[sim.SimConfig, sim.RunInputs]]:
@@ -245,10 +251,10 @@ def sweep_batches(cfg: StudyConfig, robot=None) -> list[tuple[sim.SimConfig, sim
     robot = cfg.robot() if robot is None else robot
     R = cfg["study"]["runs"]
     paths, keys = _tasks(cfg, robot, R)
-    vs = _variants(cfg)
+    vs = [cfg.variant(p) for p in cfg.points()]
     return [
         (base, _group_batch([vs[i] for i in idx], lane, robot, paths, keys, slice(0, R)))
-        for base, idx, lane in sim.lane_groups([v.sim(robot) for v in vs])
+        for base, idx, lane in _lane_groups(vs, robot)
     ]
 
 
@@ -325,20 +331,34 @@ def run_study(
         concurrent.futures.wait(pending)
 
 
+# What a study writes beside its chunks, replaced when --force takes a folder over.
+_ARTEFACTS = ("provenance.json", "runs.csv", "summary.csv", "table1.md", "table1.tex",
+              "fig6.png", "fig6.pdf", "sweep.png", "sweep.pdf")
+
+
+def _chunk_digest(path: str):
+    """A chunk file's config hash, or None if it cannot be read (a foreign file)."""
+    try:
+        with open(path) as fh:
+            return json.load(fh).get("config_sha256")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def _claim(out_dir: str, cfg: StudyConfig, force: bool) -> None:
-    """Refuses ``out_dir`` when it holds another config's results: chunks of another
-    hash, or a provenance whose config differs in a key both configs have (a key only
-    one has is a schema of another version); ``force`` deletes the chunks instead."""
-    digest, why = cfg.digest(), None
+    """Refuses ``out_dir`` when it holds another config's results: chunk files of
+    another hash, or (with none of this config's) a provenance whose config differs in a
+    key both configs have (a key only one has is a schema of another version). ``force``
+    deletes those chunks and the other config's artefacts instead."""
+    digest, why = cfg.digest(), []
     chunk_dir = os.path.join(out_dir, "chunks")
     names = sorted(os.listdir(chunk_dir)) if os.path.isdir(chunk_dir) else []
-    for name in names:
-        with open(os.path.join(chunk_dir, name)) as fh:
-            if json.load(fh).get("config_sha256") != digest:
-                why = f"{chunk_dir}/{name} is another config's chunk"
-                break
+    names = [n for n in names if n.startswith("chunk_") and n.endswith(".json")]
+    foreign = [n for n in names if _chunk_digest(os.path.join(chunk_dir, n)) != digest]
+    if foreign:
+        why.append(f"{chunk_dir}/{foreign[0]} is another config's chunk")
     prov = os.path.join(out_dir, "provenance.json")
-    if why is None and os.path.isfile(prov):
+    if len(foreign) == len(names) and os.path.isfile(prov):
         with open(prov) as fh:
             old = json.load(fh).get("config", {})
         new = json.loads(json.dumps(cfg.values))
@@ -346,16 +366,19 @@ def _claim(out_dir: str, cfg: StudyConfig, force: bool) -> None:
                 if k in new[t] and old[t][k] != new[t][k]]
         diff += [t for t in ("sweep",) if (t in old) != (t in new)]
         if diff:
-            why = f"{prov} was written by a config that differs in {', '.join(diff[:6])}"
-    if why is None:
+            why.append(f"{prov} was written by a config that differs in {', '.join(diff[:6])}")
+    if not why:
         return
     if not force:
         raise ConfigError(
-            f"{out_dir}: holds the results of another config ({why}); give another --out "
-            "(or study.name), or --force to replace them"
+            f"{out_dir}: holds the results of another config ({'; '.join(why)}); give "
+            "another --out (or study.name), or --force to replace them"
         )
-    for name in names:
+    for name in foreign:
         os.remove(os.path.join(chunk_dir, name))
+    for name in _ARTEFACTS:
+        if os.path.isfile(os.path.join(out_dir, name)):
+            os.remove(os.path.join(out_dir, name))
 
 
 def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> dict:
@@ -368,9 +391,10 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     robot = cfg.robot()
     R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
-    points, variants = cfg.variants(), _variants(cfg)
+    points = cfg.points()
+    variants = [cfg.variant(p) for p in points]
     per = cfg["study"]["chunk_runs"] or R
-    groups = sim.lane_groups([v.sim(robot) for v in variants])
+    groups = _lane_groups(variants, robot)
     horizon = max(g[0].horizon_s for g in groups)
     slots = cfg["study"]["slots"] or None
     V, B = len(variants), len(bounds)
@@ -508,7 +532,7 @@ def _per_point(summary, axes, points):
         return
     for point in points:
         key = tuple(_point_columns(point).values())
-        sub = summary.xs(key if len(key) > 1 else key[0], level=list(range(len(axes))))
+        sub = summary.xs(key, level=list(range(len(axes))))
         yield point, sub
 
 

@@ -214,23 +214,23 @@ def test_a_sweep_crosses_or_zips_its_axes_and_overrides_replace_keys():
     sets = ["sweep.safety.reaction_time=[0.005, 0.01]", "sweep.human.speed=[1.3, 1.6]"]
     cfg = load_config("configs/quick.toml", [*sets, "human.turn_s=2.1"])
     assert cfg.axes == ("safety.reaction_time", "human.speed")
-    assert cfg.variants() == [
+    assert cfg.points() == [
         {"safety.reaction_time": 0.005, "human.speed": 1.3},
         {"safety.reaction_time": 0.005, "human.speed": 1.6},
         {"safety.reaction_time": 0.01, "human.speed": 1.3},
         {"safety.reaction_time": 0.01, "human.speed": 1.6},
     ]
-    one = cfg.variant(cfg.variants()[2])
+    one = cfg.variant(cfg.points()[2])
     assert one.axes == () and one["safety"]["reaction_time"] == 0.01
     assert one["human"]["turn_s"] == 2.1 and one["study"]["runs"] == 2
     zipped = load_config("configs/quick.toml", [*sets, 'sweep.mode="zip"'])
-    assert [tuple(p.values()) for p in zipped.variants()] == [(0.005, 1.3), (0.01, 1.6)]
+    assert [tuple(p.values()) for p in zipped.points()] == [(0.005, 1.3), (0.01, 1.6)]
     assert zipped.digest() != cfg.digest() != load_config("configs/quick.toml").digest()
     # show pins a point with --set; a value off the axis, or an axis left free, is refused.
-    assert cfg.point(["human.speed=1.6", "safety.reaction_time=0.01"]) == cfg.variants()[3]
+    assert cfg.pinned(["human.speed=1.6", "safety.reaction_time=0.01"]) == cfg.points()[3]
     for pins in (["human.speed=1.6"], ["human.speed=1.5", "safety.reaction_time=0.01"]):
         with pytest.raises(ConfigError, match="pin every swept key to one of its values"):
-            cfg.point(pins)
+            cfg.pinned(pins)
     # A point whose keys do not go together is named.
     with pytest.raises(ConfigError, match="sweep point .*stop_time.t_wc = 0.004"):
         load_config("configs/quick.toml", ["sweep.stop_time.t_wc=[0.5, 0.004]"])

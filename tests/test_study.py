@@ -141,7 +141,7 @@ def test_a_sweep_in_one_batch_matches_each_point_run_alone(tmp_path):
         "sweep.safety.reaction_time=[0.02, 0.005]", "sweep.safety.restart_hysteresis=[0.08, 0.05]",
         "sweep.stop_time.w1=[0.3, 0.1]",
     ])
-    points = cfg.variants()
+    points = cfg.points()
     assert len(points) == 2 and points[0]["human.origin"] == (0.5, 0.1)
     prov = run_study(cfg, str(tmp_path / "sweep"))
     assert prov["sweep"]["batches"] == 1 and prov["sweep"]["variants"] == 2
@@ -190,5 +190,47 @@ def test_a_folder_of_another_config_is_refused_unless_forced(tmp_path):
 
     _claim(str(out), cfg, force=False)
     (out / "chunks" / "chunk_0000.json").write_text(json.dumps({"config_sha256": "x"}))
+    (out / "chunks" / "chunk_0001.json").write_text("not json")
+    (out / "chunks" / ".tmp_abc").write_text("a write cut short")
+    with pytest.raises(ConfigError, match="chunk_0000.json is another config's chunk"):
+        _claim(str(out), cfg, force=False)
     _claim(str(out), cfg, force=True)
-    assert not (out / "chunks" / "chunk_0000.json").exists()
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == [".tmp_abc"]
+    assert not (out / "provenance.json").exists()
+    # This config's own chunk makes the folder its own, whatever provenance lies beside it
+    # (a forced run cut short resumes).
+    (out / "chunks" / "chunk_0000.json").write_text(json.dumps({"config_sha256": cfg.digest()}))
+    (out / "provenance.json").write_text(json.dumps({"config": json.loads(json.dumps(
+        other.values))}))
+    _claim(str(out), cfg, force=False)
+
+
+def test_sweep_batches_split_by_program_and_planning():
+    """One axis of numbers is one batch of lane values; a stop-time grid or a planning
+    model of its own is a batch of its own."""
+    from rssm_jax.study import _lane_groups
+
+    cfg = load_config("configs/quick.toml", [
+        "sweep.safety.xi=[0.01, 0.02]", "sweep.stop_time.grid=[8, 6]",
+        'sweep.study.planning=["ia_rnea", "nominal"]'])
+    robot = cfg.robot()
+    groups = _lane_groups([cfg.variant(p) for p in cfg.points()], robot)
+    assert sorted(idx for _, idx, _ in groups) == [[0, 4], [1, 5], [2, 6], [3, 7]]
+    assert all(set(lane) == {"safety.xi"} for _, _, lane in groups)
+    one = load_config("configs/quick.toml", ["sweep.safety.xi=[0.01, 0.02]"])
+    ((base, idx, lane),) = _lane_groups([one.variant(p) for p in one.points()], robot)
+    assert idx == [0, 1] and lane["safety.xi"].tolist() == [0.01, 0.02]
+
+
+def test_a_one_axis_sweep_summarises_per_point():
+    from rssm_jax.study import _per_point, summarise, table1_markdown
+
+    rows = [dict({"human.speed": v}, payload_bound_kg=b, run=r, ts_ms=40.0 + v + b, r_sz_1=0.2,
+                 t_time_s=12.0, r_stops=3, max_ratio_1=0.5, done=True)
+            for v in (1.0, 1.6) for b in (0.0, 1.5) for r in range(2)]
+    df = pd.DataFrame(rows)
+    summary = summarise(df, ["human.speed"])
+    subs = list(_per_point(summary, ["human.speed"], [{"human.speed": 1.0}, {"human.speed": 1.6}]))
+    assert [list(s.index) for _, s in subs] == [[0.0, 1.5], [0.0, 1.5]]
+    assert subs[1][1].loc[1.5, "ts_ms"] == 43.1
+    assert "| t_s [ms] (ours) | 41.0 | 42.5 |" in table1_markdown(subs[0][1], paper=False)
