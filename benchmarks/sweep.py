@@ -106,14 +106,15 @@ def main(argv=None):
         separate_lane_checks_per_s=round(lane_checks / sum(walls)),
         rows_match=all(matches), max_rel_float_diff=worst,
     )
-    if args.costs:
-        info["check_costs_s"] = _costs(args, bounds)
+    for part in ("walls", "costs"):  # the walls are kept if the split fails or runs out
+        if part == "costs" and args.costs:
+            info["check_costs_s"] = _costs(args, bounds)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(info, fh, indent=1)
     print("\n## Sweep: one batch against separate studies\n")
     for k, v in info.items():
         print(f"- {k}: `{v}`")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(info, fh, indent=1)
 
 
 def _costs(args, bounds) -> dict:
