@@ -47,6 +47,16 @@ def main(argv=None) -> int:
         if name == "run":
             p.add_argument("--force", action="store_true",
                            help="replace the results of another config in the --out folder")
+            p.add_argument("--coordinator", default=os.environ.get("JAX_COORDINATOR_ADDRESS"),
+                           metavar="HOST:PORT", help="a job of several processes: process 0's "
+                           "address (default $JAX_COORDINATOR_ADDRESS)")
+            p.add_argument("--num-processes", type=int,
+                           default=_env_int("JAX_NUM_PROCESSES"),
+                           help="the job's processes (default $JAX_NUM_PROCESSES)")
+            p.add_argument("--process-id", type=int, default=_env_int("JAX_PROCESS_ID"),
+                           help="this process, 0 .. N-1 (default $JAX_PROCESS_ID)")
+            p.add_argument("--distributed", action="store_true",
+                           help="a job of several processes found by JAX (Slurm, Open MPI)")
         if name == "robustness":
             p.add_argument("--robots", type=int, default=100, help="sampled robots per run")
     p = sub.add_parser("show", help="animate one run of a study and save its trace")
@@ -90,6 +100,11 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    try:
+        _join(args)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     # XLA's persistent cache lets a rerun of a config skip the chunk's compile;
     # RSSM_JAX_CACHE="" turns it off.
     cache = os.environ.get("RSSM_JAX_CACHE", os.path.expanduser("~/.cache/rssm_jax/xla"))
@@ -99,7 +114,7 @@ def main(argv=None) -> int:
     devices = None
     if getattr(args, "device", None) is not None:
         try:
-            devices = jax.devices(args.device)
+            devices = jax.local_devices(backend=args.device)
         except RuntimeError as e:
             print(f"error: --device {args.device}: {e}", file=sys.stderr)
             return 2
@@ -138,6 +153,35 @@ def main(argv=None) -> int:
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
+
+
+def _env_int(name: str):
+    value = os.environ.get(name)
+    return int(value) if value not in (None, "") else None
+
+
+def _join(args) -> None:
+    """Joins a job of several processes when ``run``'s flags (or their variables) ask."""
+    n, pid, coord = (getattr(args, k, None) for k in ("num_processes", "process_id",
+                                                       "coordinator"))
+    if getattr(args, "distributed", False):
+        from rssm_jax.processes import initialize
+
+        initialize(None, None, None, auto=True)
+        return
+    if n is None or n == 1 and pid in (None, 0):
+        return
+    from rssm_jax.config import ConfigError
+
+    if not 1 <= n <= 4096:
+        raise ConfigError(f"--num-processes: {n} is outside [1, 4096]")
+    if pid is None or not 0 <= pid < n:
+        raise ConfigError(f"--process-id: {pid} is outside [0, {n - 1}] (--num-processes {n})")
+    if not coord or ":" not in coord:
+        raise ConfigError(f"--coordinator: {coord!r}: expected process 0's HOST:PORT")
+    from rssm_jax.processes import initialize
+
+    initialize(coord, n, pid)
 
 
 def _pinned(path, sets):

@@ -85,7 +85,8 @@ def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link{i + 1}") for i in range(nominal.n)
     )
     payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
-    return Plant(mjx.put_model(m), links, payload)
+    # MJX would take jax.devices()[0], which another process of a job owns.
+    return Plant(mjx.put_model(m, device=jax.local_devices()[0]), links, payload)
 
 
 def _quat_from_rotmat(R):

@@ -419,7 +419,7 @@ def _shardings(devices):
 
 def _stream_constants(nominal, cfg, replicated):
     """The plant and the nominal robot, replicated over a stream's devices
-    (mjx.put_model commits the model to the default device)."""
+    (make_plant commits the model to the first local device)."""
     pl = jax.device_put(plant_mod.make_plant(nominal, cfg.plant), replicated)
     return pl, jax.device_put(nominal, replicated)
 

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rssm_jax import processes
 from rssm_jax import simulate as sim
 from rssm_jax.config import ConfigError, StudyConfig
 from rssm_jax.robot import param_box, sample_params
@@ -381,12 +382,50 @@ def _claim(out_dir: str, cfg: StudyConfig, force: bool) -> None:
             os.remove(os.path.join(out_dir, name))
 
 
+def _partial(path: str, P: int, me: int) -> str:
+    """The partial file of a chunk file's path for process ``me`` of ``P`` (one per
+    process, so that each has a single writer)."""
+    stem = path[: -len(".json")]
+    return f"{stem}.partial.json" if P == 1 else f"{stem}.partial.p{me}of{P}.json"
+
+
+def _other_jobs(chunk_dir: str, P: int) -> str | None:
+    """Refuses partial files of a job with another number of processes (their lanes are
+    another split), or None."""
+    names = sorted(os.listdir(chunk_dir)) if os.path.isdir(chunk_dir) else []
+    for name in names:
+        if ".partial" not in name or not name.endswith(".json"):
+            continue
+        of = int(name.rsplit("of", 1)[1][: -len(".json")]) if ".partial.p" in name else 1
+        if of != P:
+            return (
+                f"{chunk_dir}/{name} was written by a job of {of} process(es), this one has "
+                f"{P}: restart with --num-processes {of}, or delete the partial files to "
+                "simulate their lanes again"
+            )
+    return None
+
+
 def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> dict:
     say = progress or (lambda s: None)
     out_dir = out_dir or os.path.join("results", cfg.name)
     chunk_dir = os.path.join(out_dir, "chunks")
-    _claim(out_dir, cfg, force)
     digest = cfg.digest()
+    P, me = processes.count(), processes.index()
+    if P > 1:
+        others = {d for d in processes.allgather_json(digest)}
+        processes.raise_any(
+            None if others == {digest} else "the processes run different configs (--set, "
+            "or another file): every process needs the same", ConfigError)
+        devices = jax.local_devices() if devices is None else devices
+    processes.raise_any(_other_jobs(chunk_dir, P), ConfigError)
+    claim = None
+    if me == 0:  # one writer: process 0 checks and takes the folder over
+        try:
+            _claim(out_dir, cfg, force)
+        except ConfigError as e:
+            claim = str(e)
+    processes.raise_any(claim, ConfigError)
     t0 = time.perf_counter()
     robot = cfg.robot()
     R = cfg["study"]["runs"]
@@ -399,15 +438,19 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     slots = cfg["study"]["slots"] or None
     V, B = len(variants), len(bounds)
     rows, todo = [], []
-    for chunk, start in enumerate(range(0, R, per)):
+    chunks = list(enumerate(range(0, R, per)))
+    # Which chunks are done is process 0's view (it alone writes chunk files).
+    done = processes.broadcast_json(
+        [c for c, _ in chunks if _load(os.path.join(chunk_dir, f"chunk_{c:04d}.json"), digest)
+         is not None] if me == 0 else [])
+    for chunk, start in chunks:
         runs = range(start, min(R, start + per))
         path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
-        saved = _load(path, digest)
-        if saved is not None:
-            rows += saved
+        if chunk in done:
+            rows += _load(path, digest) if me == 0 else []
             say(f"runs {runs.start}-{runs.stop - 1}: resumed from {path}")
             continue
-        partial = path[: -len(".json")] + ".partial.json"
+        partial = _partial(path, P, me)
         # lane (variant-major, then bound-major, as _group_batch) -> its row
         kept = {int(k): v for k, v in (_load(partial, digest) or {}).items()}
         if kept:
@@ -415,9 +458,11 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
         todo.append((path, runs, partial, kept))
 
     def group_lanes(idx, n, kept):
-        """The lanes of a chunk of n runs that a group of variants still has to simulate."""
+        """(the lanes of a chunk of n runs that a group of variants still has to simulate
+        here, all of the group's lanes): this process's share, lane % P == its index."""
         every = [v * B * n + j for v in idx for j in range(B * n)]
-        return np.array([lane for lane in every if lane not in kept], dtype=int), every
+        mine = [lane for lane in every if lane % P == me and lane not in kept]
+        return np.array(mine, dtype=int), every
 
     compiled = None
     # The first batch's programs compile while the tasks are drawn and the inputs
@@ -478,14 +523,20 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
                              slots=slots, on_done=finished)
             if bar is not None:  # the loop exits once every run is done: skip the rest
                 bar.update(horizon - seen[0])
+        if P > 1:  # every process's share of the chunk's rows
+            kept = {int(k): v for share in processes.allgather_json(kept)
+                    for k, v in share.items()}
         new = [kept[i] for i in range(V * B * n)]
-        _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
+        if me == 0:
+            _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
         if os.path.exists(partial):
             os.remove(partial)
         say(f"runs {runs.start}-{runs.stop - 1}: {path} ({time.perf_counter() - tc:.0f} s)")
         rows += new
     if bar is not None:
         bar.close()
+    if me != 0:  # process 0 writes the results
+        return _provenance(cfg, t0, processes=P)
     import pandas as pd
 
     axes = list(cfg.axes)
@@ -537,9 +588,15 @@ def _per_point(summary, axes, points):
 
 
 def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dict:
-    """provenance.json: the config and its hash, device, versions, XLA_FLAGS, commit, the
-    command line, the UTC time it was written and the wall time since t0 (perf_counter s);
-    returns the dict."""
+    """Writes :func:`_provenance` as provenance.json; returns the dict."""
+    prov = _provenance(cfg, t0, **extra)
+    _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
+    return prov
+
+
+def _provenance(cfg: StudyConfig, t0: float, **extra) -> dict:
+    """The config and its hash, device (all processes' devices), versions, XLA_FLAGS,
+    commit, the command line, the UTC time and the wall time since t0 (perf_counter s)."""
     import datetime
 
     import mujoco
@@ -547,7 +604,9 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
     import rssm_jax
 
     dev = jax.devices()[0]
-    prov = dict(
+    if processes.count() > 1:
+        extra = dict(extra, processes=processes.count())
+    return dict(
         study=cfg.name,
         config=cfg.values,
         config_sha256=cfg.digest(),
@@ -564,8 +623,6 @@ def _write_provenance(out_dir: str, cfg: StudyConfig, t0: float, **extra) -> dic
         utc=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         wall_s=round(time.perf_counter() - t0, 1),
     )
-    _atomic_write(os.path.join(out_dir, "provenance.json"), json.dumps(prov, indent=1))
-    return prov
 
 
 def summarise(df, axes=()):
