@@ -89,6 +89,10 @@ def main(argv=None):
         same, w = _compare(batched, pd.read_csv(os.path.join(d, "runs.csv")), p)
         matches.append(same)
         worst = max(worst, w)
+        if args.json:  # each wall as it comes, should the run be cut short
+            with open(args.json, "w") as fh:
+                json.dump(dict(batched_wall_s=t_batched, separate_walls_s=walls,
+                               rows_match=all(matches), max_rel_float_diff=worst), fh)
     with open(os.path.join(out, "batched", "provenance.json")) as fh:
         prov = json.load(fh)
     plant = prov["config"]["plant"]["dt"]
