@@ -73,6 +73,8 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--bounds", default="0.0,1.5", help="payload bounds (kg)")
     ap.add_argument("--costs", action="store_true", help="split a check into its parts")
+    ap.add_argument("--separate", type=int, default=10,
+                    help="how many of the points to run as separate studies too")
     ap.add_argument("--out", default=None, help="keep the studies' folders here")
     ap.add_argument("--json", default=None, help="write the figures as JSON too")
     args = ap.parse_args(argv)
@@ -83,7 +85,7 @@ def main(argv=None):
     t_batched = _run(args.config, os.path.join(out, "batched"), args.runs, bounds, sweep)
     walls, matches, worst = [], [], 0.0
     batched = pd.read_csv(os.path.join(out, "batched", "runs.csv"))
-    for i, p in enumerate(points):
+    for i, p in enumerate(points[: args.separate]):
         d = os.path.join(out, f"variant_{i}")
         walls.append(_run(args.config, d, args.runs, bounds, [f"{k}={v}" for k, v in p.items()]))
         same, w = _compare(batched, pd.read_csv(os.path.join(d, "runs.csv")), p)
@@ -104,12 +106,13 @@ def main(argv=None):
         git_commit=prov["git_commit"], lanes=len(batched), variants=len(points),
         batched_wall_s=round(t_batched, 1), separate_wall_s=round(sum(walls), 1),
         separate_walls_s=[round(w, 1) for w in walls],
-        speedup=round(sum(walls) / t_batched, 2),
         lane_checks=int(lane_checks),
         batched_lane_checks_per_s=round(lane_checks / t_batched),
-        separate_lane_checks_per_s=round(lane_checks / sum(walls)),
         rows_match=all(matches), max_rel_float_diff=worst,
     )
+    if len(walls) == len(points):
+        info.update(speedup=round(sum(walls) / t_batched, 2),
+                    separate_lane_checks_per_s=round(lane_checks / sum(walls)))
     for part in ("walls", "costs"):  # the walls are kept if the split fails or runs out
         if part == "costs" and args.costs:
             info["check_costs_s"] = _costs(args, bounds)
