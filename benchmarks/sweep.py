@@ -2,6 +2,7 @@
 
     python benchmarks/sweep.py                       # 100 runs: 2 000 lanes (a GPU)
     python benchmarks/sweep.py --runs 4 --costs      # a CPU-sized run, with the check's parts
+    python benchmarks/sweep.py --separate 1          # the batch, and one point alone
 
 The sweep: 5 reaction times × 2 human speeds over Table 1's config, payload bounds 0 and
 1.5 kg (``--runs`` × 2 × 10 lanes). Each study is a ``python -m rssm_jax run`` of its own
