@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 # XLA_FLAGS: the CLI, the tests and the scripts call rssm_jax.configure_cpu(), which adds
 # the CPU flags MJX needs (docs/design.md §9); a flag you set in XLA_FLAGS yourself wins.
 
-.PHONY: install test lint bench bench-sim bench-study table1 robustness sweep quick figures wheelhouse clean
+.PHONY: install test lint bench bench-sim bench-study table1 robustness sensitivity sweep quick figures wheelhouse clean
 
 install: $(STAMP)
 
@@ -39,6 +39,10 @@ table1: $(STAMP)
 
 robustness: $(STAMP)
 	$(BIN)/python -m rssm_jax robustness configs/robustness.toml
+
+# Each open choice varied alone around the defaults (sensitivity.csv, sensitivity.png).
+sensitivity: $(STAMP)
+	$(BIN)/python -m rssm_jax run configs/sensitivity.toml
 
 quick: $(STAMP)
 	$(BIN)/python -m rssm_jax run configs/quick.toml

@@ -172,10 +172,11 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
 
 
 # [sweep] varies keys of the other tables: "table.key" = [values], crossed (mode =
-# "product") or paired (mode = "zip"), each variant under every study.payload_bounds.
+# "product"), paired (mode = "zip") or one key at a time with the others at the config's
+# values (mode = "one_at_a_time", the baseline first), each under every payload bound.
 # The robot, its tasks and the runs are shared by every variant, so that runs compare
 # pairwise across the variants; these keys are not swept.
-SWEEP_MODES = ("product", "zip")
+SWEEP_MODES = ("product", "zip", "one_at_a_time")
 _UNSWEPT = ("study.name", "study.runs", "study.seed", "study.payload_bounds",
             "study.chunk_runs", "study.slots", "robot.*", "task.*")
 
@@ -405,13 +406,28 @@ class StudyConfig:
         return tuple(k for k in self.values.get("sweep", {}) if k != "mode")
 
     def points(self) -> list[dict]:
-        """The sweep's points, {"table.key": value} each, in order (the last axis varies
-        fastest); [{}] for no sweep."""
+        """The sweep's points, {"table.key": value} each, in order (product: the last
+        axis varies fastest; one_at_a_time: the baseline, every key at the config's
+        value, then each axis's other values in turn); [{}] for no sweep."""
         sweep = self.values.get("sweep", {})
         lists = [sweep[k] for k in self.axes]
-        zipped = sweep.get("mode") == "zip"
-        combos = zip(*lists, strict=True) if zipped else itertools.product(*lists)
-        return [dict(zip(self.axes, c, strict=True)) for c in combos] if lists else [{}]
+        if not lists:
+            return [{}]
+        mode = sweep["mode"]
+        if mode == "one_at_a_time":
+            base = {k: self.baseline(k) for k in self.axes}
+            out = [base]
+            for k in self.axes:
+                out += [dict(base, **{k: v}) for v in sweep[k] if v != base[k]]
+            return out
+        combos = zip(*lists, strict=True) if mode == "zip" else itertools.product(*lists)
+        return [dict(zip(self.axes, c, strict=True)) for c in combos]
+
+    def baseline(self, key: str):
+        """The config's own value of a swept ``key`` ("table.key"), its tables less the
+        sweep: a one-at-a-time sweep's baseline."""
+        table, name = key.split(".", 1)
+        return self.values[table][name]
 
     def pinned(self, pins) -> dict:
         """The sweep point that ``pins`` (``"table.key=value"``, one per swept key) name;

@@ -23,6 +23,8 @@ __all__ = [
     "fig5_boxplots",
     "fig6_boxplots",
     "sweep_metrics",
+    "sensitivity_table",
+    "sensitivity_tornado",
     "fig2_stop_laws",
     "fig3_frames",
     "fig4_joint1",
@@ -176,6 +178,68 @@ def sweep_metrics(runs, axes, stem: str) -> list[str]:
                 a.set_ylabel(label, fontsize=8)
             if i == len(_SWEEP_METRICS) - 1:
                 a.set_xlabel("payload bound [kg]" if key == "payload_bound_kg" else key)
+    fig.tight_layout()
+    return _save(fig, stem)
+
+
+# (column, label) of the metrics of a one-at-a-time sweep's table and tornado figure.
+_SENSITIVITY_METRICS = (
+    ("ts_ms", "$t_s$ [ms]"),
+    ("r_sz_1", "$r_{sz,1}$ [m]"),
+    ("t_time_s", "T-TIME [s]"),
+    ("r_stops", "R-STOPS [no.]"),
+)
+
+
+def sensitivity_table(runs, axes, baseline: dict):
+    """A one-at-a-time sweep's table: a row per point (``axis``, ``value``; the baseline
+    first, axis ""), per metric its mean at the lowest payload bound (``<m>``), its rise to
+    the highest (``<m>_rise``) and both against the baseline (``d_<m>``, ``d_<m>_rise``).
+    T-TIME is over the runs that finished. runs: a sweep's ``runs.csv`` DataFrame."""
+    import pandas as pd
+
+    runs = runs.copy()
+    runs.loc[~runs["done"], "t_time_s"] = np.nan
+    lo, hi = runs["payload_bound_kg"].min(), runs["payload_bound_kg"].max()
+    rows = []
+    for point, g in runs.groupby(list(axes), sort=False):
+        point = dict(zip(axes, point if isinstance(point, tuple) else (point,), strict=True))
+        moved = [k for k in axes if point[k] != baseline[k]]
+        row = dict(axis=moved[0] if moved else "", value=point[moved[0]] if moved else "")
+        for m, _ in _SENSITIVITY_METRICS:
+            at = g.groupby("payload_bound_kg")[m].mean()
+            row[m], row[f"{m}_rise"] = at[lo], at[hi] - at[lo]
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    base = out[out["axis"] == ""].iloc[0]
+    for m, _ in _SENSITIVITY_METRICS:
+        for c in (m, f"{m}_rise"):
+            out[f"d_{c}"] = out[c] - base[c]
+    return pd.concat([out[out["axis"] == ""], out[out["axis"] != ""]], ignore_index=True)
+
+
+def sensitivity_tornado(table, stem: str) -> list[str]:
+    """A tornado figure of :func:`sensitivity_table`: per metric (columns), its level at the
+    lowest payload bound (top row) and its rise to the highest (bottom row) against the
+    baseline, a bar per swept value, grouped by key."""
+    rows = table[table["axis"] != ""]
+    keys = list(dict.fromkeys(rows["axis"]))
+    fig, ax = plt.subplots(2, len(_SENSITIVITY_METRICS),
+                           figsize=(4.2 * len(_SENSITIVITY_METRICS), 0.5 * len(rows) + 2.5),
+                           squeeze=False, sharey=True)
+    labels = [f"{r.axis} = {r.value}" for r in rows.itertuples()]
+    y = np.arange(len(rows))[::-1]
+    colour = [f"C{keys.index(k) % 10}" for k in rows["axis"]]
+    for j, (m, label) in enumerate(_SENSITIVITY_METRICS):
+        for i, (col, what) in enumerate(((m, "at the lowest bound"), (f"{m}_rise", "rise"))):
+            a = ax[i, j]
+            a.barh(y, rows[f"d_{col}"], color=colour)
+            a.axvline(0.0, color="k", lw=0.8)
+            a.set_title(f"{label}, {what}", fontsize=9)
+            a.grid(axis="x", alpha=0.3)
+            a.set_xlabel("change from the baseline", fontsize=8)
+    ax[0, 0].set_yticks(y, labels, fontsize=7)
+    ax[1, 0].set_yticks(y, labels, fontsize=7)
     fig.tight_layout()
     return _save(fig, stem)
 

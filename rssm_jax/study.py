@@ -334,7 +334,8 @@ def run_study(
 
 # What a study writes beside its chunks, replaced when --force takes a folder over.
 _ARTEFACTS = ("provenance.json", "runs.csv", "summary.csv", "table1.md", "table1.tex",
-              "fig6.png", "fig6.pdf", "sweep.png", "sweep.pdf")
+              "fig6.png", "fig6.pdf", "sweep.png", "sweep.pdf", "sensitivity.csv",
+              "sensitivity.png", "sensitivity.pdf")
 
 
 def _chunk_digest(path: str):
@@ -553,7 +554,13 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
         tex.append((f"% {_point_title(point)}\n" if axes else "") + table1_latex(sub, paper))
     _atomic_write(os.path.join(out_dir, "table1.md"), "\n".join(md))
     _atomic_write(os.path.join(out_dir, "table1.tex"), "\n".join(tex))
-    if axes:
+    if axes and cfg["sweep"]["mode"] == "one_at_a_time":
+        from rssm_jax.plots import sensitivity_table, sensitivity_tornado
+
+        table = sensitivity_table(df, axes, _point_columns(points[0]))
+        _atomic_write(os.path.join(out_dir, "sensitivity.csv"), table.to_csv(index=False))
+        sensitivity_tornado(table, os.path.join(out_dir, "sensitivity"))
+    elif axes:
         from rssm_jax.plots import sweep_metrics
 
         sweep_metrics(df, axes, os.path.join(out_dir, "sweep"))

@@ -234,3 +234,16 @@ def test_a_sweep_crosses_or_zips_its_axes_and_overrides_replace_keys():
     # A point whose keys do not go together is named.
     with pytest.raises(ConfigError, match="sweep point .*stop_time.t_wc = 0.004"):
         load_config("configs/quick.toml", ["sweep.stop_time.t_wc=[0.5, 0.004]"])
+
+
+def test_a_one_at_a_time_sweep_starts_from_the_baseline():
+    cfg = load_config("configs/quick.toml", [
+        'sweep.mode="one_at_a_time"', "sweep.safety.xi=[0.0, 0.01, 0.03]",
+        "sweep.human.origin=[[0.5, 0.0], [0.6, 0.0]]"])
+    base = {"safety.xi": 0.01, "human.origin": (0.5, 0.0)}
+    assert cfg.points() == [
+        base,
+        dict(base, **{"safety.xi": 0.0}),
+        dict(base, **{"safety.xi": 0.03}),
+        dict(base, **{"human.origin": (0.6, 0.0)}),
+    ]

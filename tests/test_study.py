@@ -234,3 +234,23 @@ def test_a_one_axis_sweep_summarises_per_point():
     assert [list(s.index) for _, s in subs] == [[0.0, 1.5], [0.0, 1.5]]
     assert subs[1][1].loc[1.5, "ts_ms"] == 43.1
     assert "| t_s [ms] (ours) | 41.0 | 42.5 |" in table1_markdown(subs[0][1], paper=False)
+
+
+def test_a_one_at_a_time_table_is_against_its_baseline(tmp_path):
+    from rssm_jax.plots import sensitivity_table, sensitivity_tornado
+
+    axes = ["safety.xi", "human.origin"]
+    points = [(0.01, "[0.5, 0.0]"), (0.0, "[0.5, 0.0]"), (0.01, "[0.6, 0.0]")]
+    rows = [dict(zip(axes, p, strict=True), payload_bound_kg=b, run=r,
+                 ts_ms=40.0 + 10 * b + 100 * p[0] + r, r_sz_1=0.2, t_time_s=12.0 + b,
+                 r_stops=3 + (p[1] == "[0.6, 0.0]"), done=True)
+            for p in points for b in (0.0, 1.5) for r in range(2)]
+    table = sensitivity_table(pd.DataFrame(rows), axes,
+                              {"safety.xi": 0.01, "human.origin": "[0.5, 0.0]"})
+    assert list(table["axis"]) == ["", "safety.xi", "human.origin"]
+    assert table["ts_ms"][0] == 41.5 and table["ts_ms_rise"][0] == 15.0
+    assert table["d_ts_ms"].tolist() == [0.0, -1.0, 0.0]
+    assert table["d_r_stops"].tolist() == [0.0, 0.0, 1.0]
+    assert table["d_t_time_s_rise"].abs().max() == 0.0
+    (png, _) = sensitivity_tornado(table, str(tmp_path / "tornado"))
+    assert os.path.getsize(png) > 10_000
