@@ -193,7 +193,7 @@ _SENSITIVITY_METRICS = (
 
 def sensitivity_table(runs, axes, baseline: dict):
     """A one-at-a-time sweep's table: a row per point (``axis``, ``value``; the baseline
-    first, axis ""), per metric its mean at the lowest payload bound (``<m>``), its rise to
+    first, axis "", then the axes in order), per metric its mean at the lowest payload bound (``<m>``), its rise to
     the highest (``<m>_rise``) and both against the baseline (``d_<m>``, ``d_<m>_rise``).
     T-TIME is over the runs that finished. runs: a sweep's ``runs.csv`` DataFrame."""
     import pandas as pd
@@ -215,7 +215,8 @@ def sensitivity_table(runs, axes, baseline: dict):
     for m, _ in _SENSITIVITY_METRICS:
         for c in (m, f"{m}_rise"):
             out[f"d_{c}"] = out[c] - base[c]
-    return pd.concat([out[out["axis"] == ""], out[out["axis"] != ""]], ignore_index=True)
+    order = out["axis"].map(lambda a: axes.index(a) + 1 if a else 0)  # the baseline first
+    return out.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
 
 
 def sensitivity_tornado(table, stem: str) -> list[str]:
