@@ -118,9 +118,10 @@ def main(argv=None) -> int:
         except RuntimeError as e:
             print(f"error: --device {args.device}: {e}", file=sys.stderr)
             return 2
+    from rssm_jax import processes
     from rssm_jax.study import run_robustness, run_study
 
-    try:  # combinations of keys that each pass alone (v_h below the human's speed, ...)
+    def check():  # combinations of keys that each pass alone (v_h below speed, ...)
         robot = cfg.robot()
         for point in cfg.points():
             try:
@@ -130,6 +131,9 @@ def main(argv=None) -> int:
         cfg.task(robot)
         if args.cmd == "robustness" and cfg.axes:
             raise ConfigError("[sweep]: robustness runs one setting; remove the [sweep] table")
+
+    try:  # every process of a job, so that none waits for one that stopped
+        processes.together(check, ConfigError)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -156,32 +160,45 @@ def main(argv=None) -> int:
 
 
 def _env_int(name: str):
-    value = os.environ.get(name)
-    return int(value) if value not in (None, "") else None
+    """An integer variable's value (None when unset or not an integer: the flag's check
+    then names it)."""
+    value = os.environ.get(name, "")
+    return int(value) if value.strip().lstrip("-").isdigit() else None
 
 
 def _join(args) -> None:
     """Joins a job of several processes when ``run``'s flags (or their variables) ask."""
     n, pid, coord = (getattr(args, k, None) for k in ("num_processes", "process_id",
                                                        "coordinator"))
-    if getattr(args, "distributed", False):
-        from rssm_jax.processes import initialize
-
-        initialize(None, None, None, auto=True)
-        return
-    if n is None or n == 1 and pid in (None, 0):
-        return
     from rssm_jax.config import ConfigError
+    from rssm_jax.processes import initialize
 
+    explicit = n is not None or pid is not None
+    if getattr(args, "distributed", False):
+        if explicit:
+            raise ConfigError("--distributed: JAX finds the job itself; give it without "
+                              "--num-processes and --process-id")
+        try:
+            initialize(None, None, None, auto=True)
+        except (ValueError, RuntimeError) as e:
+            raise ConfigError(f"--distributed: {e}") from None
+        return
+    if n is None and pid is None or n == 1 and pid in (None, 0):
+        return
+    if n is None:
+        raise ConfigError(f"--process-id {pid}: needs --num-processes (or JAX_NUM_PROCESSES)")
     if not 1 <= n <= 4096:
         raise ConfigError(f"--num-processes: {n} is outside [1, 4096]")
     if pid is None or not 0 <= pid < n:
-        raise ConfigError(f"--process-id: {pid} is outside [0, {n - 1}] (--num-processes {n})")
+        raise ConfigError(f"--process-id: required with --num-processes {n}, in [0, {n - 1}]"
+                          + ("" if pid is None else f"; got {pid}"))
     if not coord or ":" not in coord:
-        raise ConfigError(f"--coordinator: {coord!r}: expected process 0's HOST:PORT")
-    from rssm_jax.processes import initialize
-
-    initialize(coord, n, pid)
+        raise ConfigError(f"--coordinator: required with --num-processes {n}: process 0's "
+                          "HOST:PORT" + ("" if not coord else f"; got {coord!r}"))
+    try:
+        initialize(coord, n, pid)
+    except (ValueError, RuntimeError) as e:
+        raise ConfigError(f"--coordinator {coord}: {e}") from None
 
 
 def _pinned(path, sets):

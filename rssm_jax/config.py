@@ -430,10 +430,11 @@ class StudyConfig:
         return self.values[table][name]
 
     def pinned(self, pins) -> dict:
-        """The sweep point that ``pins`` (``"table.key=value"``, one per swept key) name;
-        a ConfigError lists the axes' values when a key is missing or a value is not
-        one of its axis'."""
-        point = {}
+        """The sweep point that ``pins`` (``"table.key=value"``, one per swept key; of a
+        one-at-a-time sweep, the keys off their baseline) name; a ConfigError lists the
+        axes' values when a key is missing or a value is not one of its axis'."""
+        oat = self.values.get("sweep", {}).get("mode") == "one_at_a_time"
+        point = {k: self.baseline(k) for k in self.axes} if oat else {}
         for item in pins:
             key, _, text = item.partition("=")
             key = key.strip()

@@ -182,6 +182,8 @@ def sweep_metrics(runs, axes, stem: str) -> list[str]:
     return _save(fig, stem)
 
 
+# The axis and value of a one-at-a-time sweep's baseline row.
+BASELINE = "(baseline)"
 # (column, label) of the metrics of a one-at-a-time sweep's table and tornado figure.
 _SENSITIVITY_METRICS = (
     ("ts_ms", "$t_s$ [ms]"),
@@ -193,8 +195,9 @@ _SENSITIVITY_METRICS = (
 
 def sensitivity_table(runs, axes, baseline: dict):
     """A one-at-a-time sweep's table: a row per point (``axis``, ``value``; the baseline
-    first, axis "", then the axes in order), per metric its mean at the lowest payload bound (``<m>``), its rise to
-    the highest (``<m>_rise``) and both against the baseline (``d_<m>``, ``d_<m>_rise``).
+    first, axis "(baseline)", then the axes in order), per metric its mean at the lowest
+    payload bound (``<m>``), its rise to the highest (``<m>_rise``) and both against the
+    baseline (``d_<m>``, ``d_<m>_rise``).
     T-TIME is over the runs that finished. runs: a sweep's ``runs.csv`` DataFrame."""
     import pandas as pd
 
@@ -202,20 +205,23 @@ def sensitivity_table(runs, axes, baseline: dict):
     runs.loc[~runs["done"], "t_time_s"] = np.nan
     lo, hi = runs["payload_bound_kg"].min(), runs["payload_bound_kg"].max()
     rows = []
-    for point, g in runs.groupby(list(axes), sort=False):
+    for point, g in runs.groupby(list(axes), sort=False, dropna=False):
         point = dict(zip(axes, point if isinstance(point, tuple) else (point,), strict=True))
         moved = [k for k in axes if point[k] != baseline[k]]
-        row = dict(axis=moved[0] if moved else "", value=point[moved[0]] if moved else "")
+        row = dict(axis=moved[0] if moved else BASELINE,
+                   value=point[moved[0]] if moved else BASELINE)
         for m, _ in _SENSITIVITY_METRICS:
             at = g.groupby("payload_bound_kg")[m].mean()
             row[m], row[f"{m}_rise"] = at[lo], at[hi] - at[lo]
         rows.append(row)
     out = pd.DataFrame(rows)
-    base = out[out["axis"] == ""].iloc[0]
+    if not (out["axis"] == BASELINE).any():
+        raise ValueError(f"sensitivity_table: no runs at the baseline {baseline}")
+    base = out[out["axis"] == BASELINE].iloc[0]
     for m, _ in _SENSITIVITY_METRICS:
         for c in (m, f"{m}_rise"):
             out[f"d_{c}"] = out[c] - base[c]
-    order = out["axis"].map(lambda a: axes.index(a) + 1 if a else 0)  # the baseline first
+    order = out["axis"].map(lambda a: 0 if a == BASELINE else axes.index(a) + 1)
     return out.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
 
 
@@ -223,7 +229,7 @@ def sensitivity_tornado(table, stem: str) -> list[str]:
     """A tornado figure of :func:`sensitivity_table`: per metric (columns), its level at the
     lowest payload bound (top row) and its rise to the highest (bottom row) against the
     baseline, a bar per swept value, grouped by key."""
-    rows = table[table["axis"] != ""]
+    rows = table[table["axis"] != BASELINE]
     keys = list(dict.fromkeys(rows["axis"]))
     fig, ax = plt.subplots(2, len(_SENSITIVITY_METRICS),
                            figsize=(4.2 * len(_SENSITIVITY_METRICS), 0.5 * len(rows) + 2.5),

@@ -13,11 +13,13 @@ shared file system. With one process every function here is a no-op or the ident
 from __future__ import annotations
 
 import json
+import os
 
 import jax
 import numpy as np
 
-__all__ = ["initialize", "count", "index", "allgather_json", "broadcast_json", "raise_any"]
+__all__ = ["initialize", "count", "index", "allgather_json", "broadcast_json", "raise_any",
+           "together"]
 
 
 def initialize(coordinator: str | None, num_processes: int | None, process_id: int | None,
@@ -25,7 +27,8 @@ def initialize(coordinator: str | None, num_processes: int | None, process_id: i
     """Joins the job (``jax.distributed.initialize``) before any jax computation: with
     ``auto`` the cluster (Slurm, Open MPI) is detected, else the three arguments are
     given (``coordinator`` "host:port" of process 0). On CPUs the collectives use Gloo."""
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    if "JAX_CPU_COLLECTIVES_IMPLEMENTATION" not in os.environ:
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
     if auto:
         jax.distributed.initialize()
     else:
@@ -52,7 +55,8 @@ def allgather_json(obj) -> list:
     data = np.frombuffer(json.dumps(obj).encode(), np.uint8)
     sizes = np.asarray(multihost_utils.process_allgather(np.array([data.size], np.int64)))
     sizes = sizes.reshape(-1)
-    padded = np.zeros(int(sizes.max()), np.uint8)
+    # A power of two, so that the gather compiles for few sizes over a study's chunks.
+    padded = np.zeros(1 << int(sizes.max()).bit_length(), np.uint8)
     padded[: data.size] = data
     every = np.asarray(multihost_utils.process_allgather(padded))
     return [json.loads(bytes(every[i, : int(sizes[i])]).decode()) for i in range(count())]
@@ -61,6 +65,20 @@ def allgather_json(obj) -> list:
 def broadcast_json(obj):
     """Process 0's ``obj``, on every process."""
     return allgather_json(obj)[0]
+
+
+def together(step, error=RuntimeError):
+    """``step()``'s result; with several processes an exception of any process's step is
+    raised on every process (as ``error``, naming the process and the exception), so that
+    no process goes on to a collective alone. With one process the step runs as it is."""
+    if count() == 1:
+        return step()
+    try:
+        out, message = step(), None
+    except Exception as e:  # noqa: BLE001 - every failure must reach the other processes
+        out, message = None, f"{type(e).__name__}: {e}"
+    raise_any(message, error)
+    return out
 
 
 def raise_any(message: str | None, error=ValueError) -> None:

@@ -325,7 +325,7 @@ def default_slots(lanes: int, devices=None) -> int:
     per device on a CPU, where a check costs in proportion to its lanes, finished or not,
     and XLA vectorises 8 float64 lanes at once (``benchmarks/solver.py --lanes 8,16,32``;
     figures in ``benchmarks/RESULTS.md``)."""
-    devices = list(jax.devices()) if devices is None else list(devices)
+    devices = list(jax.local_devices()) if devices is None else list(devices)
     if devices[0].platform != "cpu":
         return lanes
     return min(lanes, 8 * len(devices))
@@ -344,7 +344,7 @@ def simulate(
 
     inputs: RunInputs with a leading run axis (R,); nominal: the controller's and the
     zones' RobotModel (the plant MJCF is built from it). devices: the devices to use
-    (default ``jax.devices()``, at most one per slot).
+    (default ``jax.local_devices()``, at most one per slot).
 
     slots: how many runs are simulated at once (default :func:`default_slots`, or all of
     them when recording). With fewer slots than runs the runs stream through them: a run
@@ -405,7 +405,7 @@ def _layout(R: int, cfg: SimConfig, devices, slots):
     if recording and S < R:
         raise ValueError(f"slots = {S} < {R} runs: a record needs every run in one batch")
     # No more devices than slots: a device of padding only would simulate nothing.
-    devices = list(jax.devices() if devices is None else devices)[:S]
+    devices = list(jax.local_devices() if devices is None else devices)[:S]
     D = len(devices)
     groups = [devices] if recording else [[d] for d in devices]
     return recording, groups, math.ceil(S / D) * D // len(groups)

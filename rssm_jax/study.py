@@ -26,6 +26,7 @@ import dataclasses
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -390,14 +391,19 @@ def _partial(path: str, P: int, me: int) -> str:
     return f"{stem}.partial.json" if P == 1 else f"{stem}.partial.p{me}of{P}.json"
 
 
-def _other_jobs(chunk_dir: str, P: int) -> str | None:
-    """Refuses partial files of a job with another number of processes (their lanes are
-    another split), or None."""
+# A partial file: chunk_0000.partial.json (one process) or chunk_0000.partial.p1of2.json.
+_PARTIAL = re.compile(r"^chunk_\d+\.partial(?:\.p(\d+)of(\d+))?\.json$")
+
+
+def _other_jobs(chunk_dir: str, P: int, digest: str) -> str | None:
+    """Refuses partial files of this config left by a job with another number of
+    processes (their lanes are another split), or None."""
     names = sorted(os.listdir(chunk_dir)) if os.path.isdir(chunk_dir) else []
     for name in names:
-        if ".partial" not in name or not name.endswith(".json"):
+        match = _PARTIAL.match(name)
+        if match is None or _chunk_digest(os.path.join(chunk_dir, name)) != digest:
             continue
-        of = int(name.rsplit("of", 1)[1][: -len(".json")]) if ".partial.p" in name else 1
+        of = int(match.group(2) or 1)
         if of != P:
             return (
                 f"{chunk_dir}/{name} was written by a job of {of} process(es), this one has "
@@ -419,14 +425,22 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
             None if others == {digest} else "the processes run different configs (--set, "
             "or another file): every process needs the same", ConfigError)
         devices = jax.local_devices() if devices is None else devices
-    processes.raise_any(_other_jobs(chunk_dir, P), ConfigError)
-    claim = None
-    if me == 0:  # one writer: process 0 checks and takes the folder over
-        try:
-            _claim(out_dir, cfg, force)
-        except ConfigError as e:
-            claim = str(e)
-    processes.raise_any(claim, ConfigError)
+    chunks = list(enumerate(range(0, cfg["study"]["runs"], cfg["study"]["chunk_runs"]
+                                     or cfg["study"]["runs"])))
+
+    def check_folder():
+        """Refuses another job's partial files; process 0 (the one writer) takes the
+        folder over and says which chunks are done."""
+        other = _other_jobs(chunk_dir, P, digest)
+        if other:
+            raise ConfigError(other)
+        if me != 0:
+            return []
+        _claim(out_dir, cfg, force)
+        return [c for c, _ in chunks
+                if _load(os.path.join(chunk_dir, f"chunk_{c:04d}.json"), digest) is not None]
+
+    done = processes.broadcast_json(processes.together(check_folder, ConfigError))
     t0 = time.perf_counter()
     robot = cfg.robot()
     R = cfg["study"]["runs"]
@@ -439,19 +453,16 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     slots = cfg["study"]["slots"] or None
     V, B = len(variants), len(bounds)
     rows, todo = [], []
-    chunks = list(enumerate(range(0, R, per)))
-    # Which chunks are done is process 0's view (it alone writes chunk files).
-    done = processes.broadcast_json(
-        [c for c, _ in chunks if _load(os.path.join(chunk_dir, f"chunk_{c:04d}.json"), digest)
-         is not None] if me == 0 else [])
-    for chunk, start in chunks:
+    for chunk, start in chunks:  # which chunks are done is process 0's view
         runs = range(start, min(R, start + per))
         path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
+        partial = _partial(path, P, me)
         if chunk in done:
             rows += _load(path, digest) if me == 0 else []
+            if os.path.exists(partial):  # cut short between the chunk file and its removal
+                os.remove(partial)
             say(f"runs {runs.start}-{runs.stop - 1}: resumed from {path}")
             continue
-        partial = _partial(path, P, me)
         # lane (variant-major, then bound-major, as _group_batch) -> its row
         kept = {int(k): v for k, v in (_load(partial, digest) or {}).items()}
         if kept:
@@ -488,56 +499,68 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     for path, runs, partial, kept in todo:
         n = len(runs)
         tc = time.perf_counter()
-        for gi, (base, idx, lane) in enumerate(groups):
-            lanes, every = group_lanes(idx, n, kept)
-            where = {global_lane: k for k, global_lane in enumerate(every)}
-            inputs = _group_batch([variants[i] for i in idx], lane, robot, paths, keys,
-                                  slice(runs.start, runs.stop))
-            inputs = jax.tree.map(lambda x, pick=[where[i] for i in lanes]: x[np.array(
-                pick, dtype=int)], inputs)
-            seen = [0.0]
-            batch = f" (batch {gi + 1}/{len(groups)})" if len(groups) > 1 else ""
+        error = None  # a failure here reaches the other processes before the gather
+        try:
+            for gi, (base, idx, lane) in enumerate(groups):
+                lanes, every = group_lanes(idx, n, kept)
+                where = {global_lane: k for k, global_lane in enumerate(every)}
+                inputs = _group_batch([variants[i] for i in idx], lane, robot, paths, keys,
+                                      slice(runs.start, runs.stop))
+                inputs = jax.tree.map(lambda x, pick=[where[i] for i in lanes]: x[np.array(
+                    pick, dtype=int)], inputs)
+                seen = [0.0]
+                batch = f" (batch {gi + 1}/{len(groups)})" if len(groups) > 1 else ""
 
-            def tick(t_sim, n_done, n_lanes, runs=runs, tc=tc, seen=seen, batch=batch):
-                line = (
-                    f"runs {runs.start}-{runs.stop - 1} x {what}{batch}: simulated "
-                    f"{t_sim:.1f} s, {n_done}/{n_lanes} done, {time.perf_counter() - tc:.0f} s"
-                )
-                if bar is None:
-                    say(line)
-                else:
-                    bar.update(t_sim - seen[0])
-                    bar.set_postfix_str(f"{n_done}/{n_lanes} runs done{batch}")
-                seen[0] = t_sim
+                def tick(t_sim, n_done, n_lanes, runs=runs, tc=tc, seen=seen, batch=batch):
+                    line = (
+                        f"runs {runs.start}-{runs.stop - 1} x {what}{batch}: simulated "
+                        f"{t_sim:.1f} s, {n_done}/{n_lanes} done, {time.perf_counter() - tc:.0f} s"
+                    )
+                    if bar is None:
+                        say(line)
+                    else:
+                        bar.update(t_sim - seen[0])
+                        bar.set_postfix_str(f"{n_done}/{n_lanes} runs done{batch}")
+                    seen[0] = t_sim
 
-            def finished(ix, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
-                done = lanes[ix]
-                kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs, points),
-                                strict=True))
-                _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
+                def finished(ix, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
+                    done = lanes[ix]
+                    kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs, points),
+                                    strict=True))
+                    _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
 
-            if compiled is not None:
-                compiled.result()
-                compiled = None
-            if lanes.size:
-                sim.simulate(inputs, robot, base, devices=devices, progress=tick,
-                             slots=slots, on_done=finished)
-            if bar is not None:  # the loop exits once every run is done: skip the rest
-                bar.update(horizon - seen[0])
+                if compiled is not None:
+                    compiled.result()
+                    compiled = None
+                if lanes.size:
+                    sim.simulate(inputs, robot, base, devices=devices, progress=tick,
+                                 slots=slots, on_done=finished)
+                if bar is not None:  # the loop exits once every run is done: skip the rest
+                    bar.update(horizon - seen[0])
+        except Exception as e:  # noqa: BLE001
+            if P == 1:
+                raise
+            error = f"{type(e).__name__}: {e}"
+        processes.raise_any(error, RuntimeError)
         if P > 1:  # every process's share of the chunk's rows
             kept = {int(k): v for share in processes.allgather_json(kept)
                     for k, v in share.items()}
         new = [kept[i] for i in range(V * B * n)]
-        if me == 0:
-            _atomic_write(path, json.dumps(dict(config_sha256=digest, rows=new)))
-        if os.path.exists(partial):
+        processes.together(lambda path=path, new=new: me == 0 and _atomic_write(
+            path, json.dumps(dict(config_sha256=digest, rows=new))))
+        if os.path.exists(partial):  # only once the chunk file is written
             os.remove(partial)
         say(f"runs {runs.start}-{runs.stop - 1}: {path} ({time.perf_counter() - tc:.0f} s)")
         rows += new
     if bar is not None:
         bar.close()
-    if me != 0:  # process 0 writes the results
-        return _provenance(cfg, t0, processes=P)
+    prov = processes.together(lambda: _write_results(out_dir, cfg, rows, points, groups, t0)
+                              if me == 0 else None)
+    return prov if me == 0 else _provenance(cfg, t0)
+
+
+def _write_results(out_dir, cfg, rows, points, groups, t0) -> dict:
+    """Process 0's artefacts of a study's rows; returns the provenance dict."""
     import pandas as pd
 
     axes = list(cfg.axes)
@@ -572,7 +595,7 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     if axes:
         extra["sweep"] = dict(
             mode=cfg["sweep"]["mode"], axes={k: list(cfg["sweep"][k]) for k in axes},
-            variants=V, batches=len(groups),
+            variants=len(points), batches=len(groups),
             lane_fields=[sorted(g[2]) for g in groups],
         )
     return _write_provenance(out_dir, cfg, t0, **extra)

@@ -3,6 +3,7 @@ against the same study in one process, its resumption, and the jobs it refuses."
 
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -72,3 +73,19 @@ def test_a_job_of_another_size_or_config_is_refused(tmp_path):
     codes, logs = _job(out, ((), ("human.speed=1.5",)))
     assert codes == [2, 2], logs
     assert all("the processes run different configs" in log for log in logs), logs
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--process-id", "1"], "--process-id 1: needs --num-processes"),
+    (["--num-processes", "2"], "--process-id: required with --num-processes 2"),
+    (["--num-processes", "2", "--process-id", "2"], r"in \[0, 1\]; got 2"),
+    (["--num-processes", "2", "--process-id", "1"], "--coordinator: required"),
+    (["--num-processes", "0", "--process-id", "0"], r"--num-processes: 0 is outside \[1, 4096\]"),
+    (["--distributed", "--num-processes", "2"], "--distributed: JAX finds the job itself"),
+])
+def test_job_flags_are_checked(flags, message, capsys):
+    from rssm_jax.cli import main
+
+    assert main(["run", "configs/quick.toml", *flags]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err), err

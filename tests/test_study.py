@@ -247,7 +247,7 @@ def test_a_one_at_a_time_table_is_against_its_baseline(tmp_path):
             for p in points for b in (0.0, 1.5) for r in range(2)]
     table = sensitivity_table(pd.DataFrame(rows), axes,
                               {"safety.xi": 0.01, "human.origin": "[0.5, 0.0]"})
-    assert list(table["axis"]) == ["", "safety.xi", "human.origin"]
+    assert list(table["axis"]) == ["(baseline)", "safety.xi", "human.origin"]
     assert table["ts_ms"][0] == 41.5 and table["ts_ms_rise"][0] == 15.0
     assert table["d_ts_ms"].tolist() == [0.0, -1.0, 0.0]
     assert table["d_r_stops"].tolist() == [0.0, 0.0, 1.0]
