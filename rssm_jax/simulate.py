@@ -617,15 +617,11 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
     k = jnp.full(L, warm, jnp.int32)
 
     def solve_one(s, i, k):
-        c, st = cfg.at_lane(i.lane), cfg.at_lane(i.lane).stop_time
+        c = cfg.at_lane(i.lane)
         t = (k * c.supervisor_period) * c.plant.dt
-        law, wait = s.next_law, s.mode == supervisor.STOPPED
-        tr = select(wait, stoptime.restart_transition(supervisor.law_timing(
-            law, t, c.supervisor).gamma, c.supervisor.t_n, c.supervisor.t_ramp, st),
-            stoptime.stop_transition(supervisor.law_timing(law, t + c.safety.t_r, c.supervisor)))
-        active = wait | (s.mode == supervisor.MOVING) | (s.mode == supervisor.RESTARTING)
-        return stoptime.transition_time(i.model, i.path, tr, jnp.where(wait, st.t_min,
-                                        s.ts_prev), st, active=active)
+        req = supervisor.solve_request(s, t, c.supervisor, c.stop_time, c.safety)
+        return stoptime.transition_time(i.model, i.path, req.tr, req.ts_prev, c.stop_time,
+                                        active=req.active)
 
     def plant_one(d, a, s, i, f, k):
         return _period(d, a, s, k, i, f, nominal, pl, cfg.at_lane(i.lane))[0]

@@ -50,6 +50,8 @@ __all__ = [
     "SupervisorConfig",
     "SupervisorState",
     "init_state",
+    "SolveRequest",
+    "solve_request",
     "law_timing",
     "reference_timing",
     "check",
@@ -168,6 +170,52 @@ def _rest_stop_time(ts_prev, cfg: stoptime.StopTimeConfig):
     return jnp.where(obj(cfg.t_min) <= obj(ts_prev), cfg.t_min, ts_prev)
 
 
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SolveRequest:
+    """A check's stop-time problem at time t: ``law`` in force (``switched``: the pending
+    law took over), ``moving`` and ``waiting`` (STOPPED) bool (), t* = t + t_r (s) and the
+    timing there (``s_star``) and at t (``here``), the transition to solve ``tr`` (a stop
+    from t* while moving, the restart ramp from here when stopped) and ``ts_prev`` (s)."""
+
+    law: Law
+    switched: jax.Array
+    moving: jax.Array
+    waiting: jax.Array
+    t_star: jax.Array
+    s_star: TimingState
+    here: TimingState
+    tr: stoptime.Transition
+    ts_prev: jax.Array
+
+    @property
+    def active(self) -> jax.Array:
+        """Whether the lane needs the solve (STOPPING and DONE runs use none: they keep
+        no batched search looping)."""
+        return self.moving | self.waiting
+
+
+def solve_request(state: SupervisorState, t, scfg: SupervisorConfig,
+                  stcfg: stoptime.StopTimeConfig,
+                  safety_cfg: safety.SafetyConfig) -> SolveRequest:
+    """The stop-time problem of :func:`check` at time t (s); one solve per run."""
+    # The law in force now; a switch still pending (t_r longer than a check) stays pending.
+    switched = t >= state.switch_t - _T_EPS
+    law = select(switched, state.next_law, state.law)
+    mode = state.mode
+    moving = (mode == MOVING) | (mode == RESTARTING)
+    waiting = mode == STOPPED
+
+    t_star = t + safety_cfg.t_r
+    s_star = law_timing(law, t_star, scfg)
+    here = law_timing(law, t, scfg)
+    stop_tr = stoptime.stop_transition(s_star)
+    ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
+    tr = select(waiting, ramp_tr, stop_tr)
+    ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
+    return SolveRequest(law, switched, moving, waiting, t_star, s_star, here, tr, ts_prev)
+
+
 def check(
     state: SupervisorState,
     t,
@@ -186,25 +234,12 @@ def check(
     model: the planning model of the stop-time solver (ParamBox: IA-RNEA, RobotModel:
     nominal); nominal: the RobotModel whose kinematics give the zones.
     """
-    # The law in force now; a switch still pending (t_r longer than a check) stays pending.
-    switched = t >= state.switch_t - _T_EPS
-    law = select(switched, state.next_law, state.law)
+    req = solve_request(state, t, scfg, stcfg, safety_cfg)
+    law, switched, moving, waiting = req.law, req.switched, req.moving, req.waiting
+    t_star, s_star, here = req.t_star, req.s_star, req.here
     state = dataclasses.replace(state, law=law)
     mode = state.mode
-    moving = (mode == MOVING) | (mode == RESTARTING)
-    waiting = mode == STOPPED
-
-    t_star = t + safety_cfg.t_r
-    s_star = law_timing(law, t_star, scfg)
-    here = law_timing(law, t, scfg)
-    # One solve per run: the stop from t* while moving, the restart ramp from here when
-    # stopped (other modes use neither).
-    stop_tr = stoptime.stop_transition(s_star)
-    ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
-    tr = select(waiting, ramp_tr, stop_tr)
-    ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
-    # STOPPING and DONE runs use no solve: they keep no batched search looping.
-    res = stoptime.transition_time(model, path, tr, ts_prev, stcfg, active=moving | waiting)
+    res = stoptime.transition_time(model, path, req.tr, req.ts_prev, stcfg, active=req.active)
     T = jnp.where(res.feasible, res.ts, stcfg.t_wc)
     radii = safety.zone_radii(nominal, safety_cfg, q, qd, T, (path, s_star), human)
     dang = safety.danger(nominal, safety_cfg, q, radii, human)
