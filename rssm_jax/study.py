@@ -425,40 +425,41 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
             None if others == {digest} else "the processes run different configs (--set, "
             "or another file): every process needs the same", ConfigError)
         devices = jax.local_devices() if devices is None else devices
-    chunks = list(enumerate(range(0, cfg["study"]["runs"], cfg["study"]["chunk_runs"]
-                                     or cfg["study"]["runs"])))
+    R = cfg["study"]["runs"]
+    per = cfg["study"]["chunk_runs"] or R
+    chunks = list(enumerate(range(0, R, per)))
 
-    def check_folder():
+    def check_folder() -> dict:
         """Refuses another job's partial files; process 0 (the one writer) takes the
-        folder over and says which chunks are done."""
+        folder over and returns the rows of the chunks already done."""
         other = _other_jobs(chunk_dir, P, digest)
         if other:
             raise ConfigError(other)
         if me != 0:
-            return []
+            return {}
         _claim(out_dir, cfg, force)
-        return [c for c, _ in chunks
-                if _load(os.path.join(chunk_dir, f"chunk_{c:04d}.json"), digest) is not None]
+        saved = {c: _load(os.path.join(chunk_dir, f"chunk_{c:04d}.json"), digest)
+                 for c, _ in chunks}
+        return {c: r for c, r in saved.items() if r is not None}
 
-    done = processes.broadcast_json(processes.together(check_folder, ConfigError))
+    saved = processes.together(check_folder, ConfigError)
+    done = set(processes.broadcast_json(sorted(saved)))  # process 0's view
     t0 = time.perf_counter()
     robot = cfg.robot()
-    R = cfg["study"]["runs"]
     bounds = cfg["study"]["payload_bounds"]
     points = cfg.points()
     variants = [cfg.variant(p) for p in points]
-    per = cfg["study"]["chunk_runs"] or R
     groups = _lane_groups(variants, robot)
     horizon = max(g[0].horizon_s for g in groups)
     slots = cfg["study"]["slots"] or None
     V, B = len(variants), len(bounds)
     rows, todo = [], []
-    for chunk, start in chunks:  # which chunks are done is process 0's view
+    for chunk, start in chunks:
         runs = range(start, min(R, start + per))
         path = os.path.join(chunk_dir, f"chunk_{chunk:04d}.json")
         partial = _partial(path, P, me)
         if chunk in done:
-            rows += _load(path, digest) if me == 0 else []
+            rows += saved.get(chunk, [])  # process 0 alone holds them
             if os.path.exists(partial):  # cut short between the chunk file and its removal
                 os.remove(partial)
             say(f"runs {runs.start}-{runs.stop - 1}: resumed from {path}")
@@ -499,8 +500,9 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     for path, runs, partial, kept in todo:
         n = len(runs)
         tc = time.perf_counter()
-        error = None  # a failure here reaches the other processes before the gather
-        try:
+        def simulate_share(runs=runs, kept=kept, partial=partial, tc=tc, n=n):
+            """This process's lanes of the chunk still to simulate, into ``kept``."""
+            nonlocal compiled
             for gi, (base, idx, lane) in enumerate(groups):
                 lanes, every = group_lanes(idx, n, kept)
                 where = {global_lane: k for k, global_lane in enumerate(every)}
@@ -524,8 +526,8 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
                     seen[0] = t_sim
 
                 def finished(ix, m, runs=runs, lanes=lanes, kept=kept, partial=partial):
-                    done = lanes[ix]
-                    kept.update(zip(done.tolist(), lane_rows(m, done, bounds, runs, points),
+                    got = lanes[ix]
+                    kept.update(zip(got.tolist(), lane_rows(m, got, bounds, runs, points),
                                     strict=True))
                     _atomic_write(partial, json.dumps(dict(config_sha256=digest, rows=kept)))
 
@@ -537,11 +539,9 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
                                  slots=slots, on_done=finished)
                 if bar is not None:  # the loop exits once every run is done: skip the rest
                     bar.update(horizon - seen[0])
-        except Exception as e:  # noqa: BLE001
-            if P == 1:
-                raise
-            error = f"{type(e).__name__}: {e}"
-        processes.raise_any(error, RuntimeError)
+
+        # A failure here reaches the other processes before the gather.
+        processes.together(simulate_share)
         if P > 1:  # every process's share of the chunk's rows
             kept = {int(k): v for share in processes.allgather_json(kept)
                     for k, v in share.items()}
