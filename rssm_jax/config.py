@@ -229,8 +229,8 @@ def _parse_sweep(raw) -> dict:
         if len(set(vals)) != len(vals):
             raise ConfigError(f'sweep."{key}": values must be distinct, got {list(vals)}')
         out[key] = vals
-    if mode == "zip" and len({len(v) for k, v in out.items() if k != "mode"}) > 1:
-        lens = {k: len(v) for k, v in out.items() if k != "mode"}
+    lens = {k: len(v) for k, v in out.items() if k != "mode"}
+    if mode == "zip" and len(set(lens.values())) > 1:
         raise ConfigError(f"sweep.mode = \"zip\": the lists need one length, got {lens}")
     return out
 
@@ -436,10 +436,8 @@ class StudyConfig:
         oat = self.values.get("sweep", {}).get("mode") == "one_at_a_time"
         point = {k: self.baseline(k) for k in self.axes} if oat else {}
         for item in pins:
-            key, _, text = item.partition("=")
-            key = key.strip()
-            table, _, name = key.partition(".")
-            point[key] = _check(table, name, _toml_value(text), SCHEMA[table][name][1])
+            table, name, value = _split_set(item)
+            point[f"{table}.{name}"] = _check(table, name, value, SCHEMA[table][name][1])
         if set(point) != set(self.axes) or point not in self.points():
             values = {k: list(self["sweep"][k]) for k in self.axes}
             raise ConfigError(
@@ -647,6 +645,15 @@ class StudyConfig:
         return sim
 
 
+def _split_set(item: str) -> tuple[str, str, Any]:
+    """(table, key, value) of a ``--set`` ``"table.key=value"``."""
+    key, eq, text = item.partition("=")
+    table, _, name = key.strip().partition(".")
+    if not eq or not table or not name:
+        raise ConfigError(f"--set {item!r}: expected table.key=value, e.g. human.speed=1.3")
+    return table, name, _toml_value(text)
+
+
 def _toml_value(text: str):
     """A ``--set`` value read as TOML (1.3, [1.0, 1.3], true, "x"), else as a number
     (.5), else the text itself."""
@@ -739,21 +746,18 @@ def load_config(path: str | os.PathLike, overrides=()) -> StudyConfig:
             raw = tomllib.load(fh)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    plain = []  # the keys set outside [sweep]
     for item in overrides:
-        key, eq, text = item.partition("=")
-        table, _, name = key.strip().partition(".")
-        if not eq or not table or not name:
-            raise ConfigError(f"--set {item!r}: expected table.key=value, e.g. human.speed=1.3")
-        value = _toml_value(text)
+        table, name, value = _split_set(item)
         raw.setdefault(table, {})
         if not isinstance(raw[table], dict):
             raise ConfigError(f"--set {item!r}: [{table}] is not a table")
         if table == "sweep":  # "sweep.human.speed" and a [sweep] human.speed are one axis
             raw[table] = {k: v for k, v in _flat(raw[table]).items() if k != name}
         raw[table][name] = value
+        plain += [(item, f"{table}.{name}")] if table != "sweep" else []
     swept = set(_flat(raw.get("sweep", {})) if isinstance(raw.get("sweep"), dict) else ())
-    for item in overrides:
-        key = item.partition("=")[0].strip()
+    for item, key in plain:
         if key in swept:
             raise ConfigError(
                 f"--set {item!r}: {key} is swept, so every point sets it; give its axis with "

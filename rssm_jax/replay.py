@@ -79,7 +79,7 @@ def _check_run(cfg: StudyConfig, bound: float, run: int, point) -> None:
 def replay(cfg: StudyConfig, bound: float, run: int, horizon_s: float | None = None,
            point: dict | None = None) -> Trace:
     """Simulates run ``run`` of ``cfg`` under ``bound`` (and sweep ``point``, see
-    :meth:`StudyConfig.point`) alone, recording everything."""
+    :meth:`StudyConfig.pinned`) alone, recording everything."""
     from rssm_jax import study
     from rssm_jax.dynamics import ia_rnea, rnea
     from rssm_jax.human import human_capsules
