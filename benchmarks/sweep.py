@@ -143,7 +143,8 @@ def _costs(args, bounds) -> dict:
     robot = cfg.robot()
     ((simcfg, inputs),) = sweep_batches(cfg, robot)
     costs = sim.check_costs(inputs, robot, simcfg)
-    return {k: round(v, 6) for k, v in costs.items()}
+    return {k: ({n: round(x, 3) for n, x in v.items()} if isinstance(v, dict) else round(v, 6))
+            for k, v in costs.items()}
 
 
 if __name__ == "__main__":

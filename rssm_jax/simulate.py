@@ -594,19 +594,31 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
 
 
 def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
-                warm_s: float = 2.0, repeats: int = 5) -> dict:
+                warm_s: float = 2.0, checks: int | None = None, repeats: int = 3) -> dict:
     """Seconds per supervisor check of the whole batch ``inputs`` (every lane at once on
-    the default device), and its parts, each a program of its own: ``check`` (a check
-    and the plant period after it, as a chunk runs them), ``solve`` (the check's
-    stop-time solve: a stop from the law in force for moving lanes, the restart ramp for
-    stopped ones, none for the others; a switch pending at the check is taken as made),
-    ``plant`` (the plant period) and
-    ``supervisor`` = check − solve − plant (the zones, the danger test, the state
-    machine). Measured from the state ``warm_s`` simulated seconds in, when the lanes
-    move; the median of ``repeats`` calls after a first (compiling) one."""
+    the default device), and of its parts. Each part is a program of ``checks``
+    consecutive checks (default a chunk's), a scan as a chunk runs them, so that a
+    program's dispatch is spread over as many checks as in a study:
+
+    - ``check``: the chunk itself (a check and the plant period after it);
+    - ``solve``: the check's stop-time solve alone (a stop from the law in force for
+      moving lanes, the restart ramp for stopped ones), the supervisor state held;
+    - ``plant``: the plant period alone (control, the run's metrics, ``supervisor_period``
+      MJX steps), the supervisor state held;
+    - ``step``: ``supervisor_period`` bare ``mjx.step`` calls of the same model and
+      batch (no control, no friction, no metrics): what MJX itself costs;
+    - ``supervisor`` = check − solve − plant (the zones, the danger test, the state
+      machine).
+
+    Measured from the state ``warm_s`` simulated seconds in, when the lanes move; the
+    median of ``repeats`` calls after a first one. ``compile`` holds each program's
+    first call less its median (s)."""
     import time
 
+    from mujoco import mjx
+
     cfg = SimConfig() if cfg is None else cfg
+    C = cfg.checks_per_chunk if checks is None else int(checks)
     L = int(jax.tree.leaves(inputs)[0].shape[0])
     pl = plant_mod.make_plant(nominal, cfg.plant)
     fields, carry = _init_lanes(pl, nominal, inputs, cfg)
@@ -615,34 +627,55 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
                           warm)
     data, sup, acc = carry
     k = jnp.full(L, warm, jnp.int32)
+    js = jnp.arange(C, dtype=jnp.int32)
 
     def solve_one(s, i, k):
         c = cfg.at_lane(i.lane)
-        t = (k * c.supervisor_period) * c.plant.dt
-        req = supervisor.solve_request(s, t, c.supervisor, c.stop_time, c.safety)
-        return stoptime.transition_time(i.model, i.path, req.tr, req.ts_prev, c.stop_time,
-                                        active=req.active)
+
+        def body(total, j):
+            t = ((k + j) * c.supervisor_period) * c.plant.dt
+            req = supervisor.solve_request(s, t, c.supervisor, c.stop_time, c.safety)
+            res = stoptime.transition_time(i.model, i.path, req.tr, req.ts_prev, c.stop_time,
+                                           active=req.active)
+            return total + res.ts, None
+
+        return jax.lax.scan(body, jnp.zeros(()), js)[0]
 
     def plant_one(d, a, s, i, f, k):
-        return _period(d, a, s, k, i, f, nominal, pl, cfg.at_lane(i.lane))[0]
+        c = cfg.at_lane(i.lane)
+
+        def body(da, j):
+            return _period(*da, s, k + j, i, f, nominal, pl, c)[0], None
+
+        return jax.lax.scan(body, (d, a), js)[0]
+
+    def step_one(d, f):
+        mx = pl.model.replace(**f)
+        return jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
+                            length=C * cfg.supervisor_period)[0]
 
     solve = jax.jit(jax.vmap(solve_one))
     plant = jax.jit(jax.vmap(plant_one))
+    step = jax.jit(jax.vmap(step_one))
     calls = dict(
-        check=lambda: _run_chunk(carry, fields, inputs, k, nominal, pl, cfg, 1),
+        check=lambda: _run_chunk(carry, fields, inputs, k, nominal, pl, cfg, C),
         solve=lambda: solve(sup, inputs, k),
         plant=lambda: plant(data, acc, sup, inputs, fields, k),
+        step=lambda: step(data, fields),
     )
-    out = {}
+    out, first = {}, {}
     for name, call in calls.items():
+        t0 = time.perf_counter()
         jax.block_until_ready(call())
+        first[name] = time.perf_counter() - t0
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
             jax.block_until_ready(call())
             times.append(time.perf_counter() - t0)
-        out[name] = float(np.median(times))
+        out[name] = float(np.median(times)) / C
     out["supervisor"] = out["check"] - out["solve"] - out["plant"]
+    out["compile"] = {n: first[n] - out[n] * C for n in calls}
     return out
 
 
