@@ -160,6 +160,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
         ),
         # The screened grid search (same result; 0: every grid point in full).
         "screen": (_STOP_TIME("screen"), _num(0, 1024, integer=True)),
+        # The share of τ_max that stops and restarts leave to the tracking loop's feedback.
+        "torque_reserve": (_STOP_TIME("torque_reserve"), _num(0.0, 0.5)),
     },
     "plant": {
         "dt": (_PLANT("dt"), _num(0.0, 0.01, lo_open=True)),

@@ -133,6 +133,9 @@ class StopTimeConfig:
       Same result either way; the screen applies when n_brackets == 1 and w1 < w0.
     rounding: the interval torques rounded outward (False drops floating-point error
       from the certificate, for speed studies only).
+    torque_reserve: the fraction of every τ_max that stops and restarts leave free for
+      the tracking loop's feedback (the planned torque bound must stay within
+      (1 − torque_reserve) τ_max).
     """
 
     grid: int = _static(default=32)
@@ -150,6 +153,7 @@ class StopTimeConfig:
     corners: bool = _static(default=True)
     screen: int = _static(default=1)
     rounding: bool = _static(default=True)
+    torque_reserve: float = _static(default=0.0)
 
     def __post_init__(self):
         if self.grid < 2:
@@ -175,6 +179,10 @@ class StopTimeConfig:
             raise ValueError(
                 f"StopTimeConfig.screen = {self.screen}; need 0 <= screen <= samples "
                 f"({self.samples})"
+            )
+        if not 0.0 <= self.torque_reserve < 1.0:
+            raise ValueError(
+                f"StopTimeConfig.torque_reserve = {self.torque_reserve!r}; need 0 <= it < 1"
             )
         if self.brackets is not None and self.brackets < 1:
             raise ValueError(f"StopTimeConfig.brackets = {self.brackets}; need >= 1 or None")
@@ -417,11 +425,16 @@ def _ratio_at(cfg: StopTimeConfig, model, path: Path, tr: Transition, T, k):
     k = jnp.asarray(k, dtype=jnp.result_type(T, float))
     if cfg.mode == "samples":
         timing = _law_timing(tr, T, k / (K - 1))
-        return _torque_ratio(model, *joint_state(path, timing), cfg.method)
-    timing = _law_enclosure(tr, T, k / K, (k + 1.0) / K, k / (K - 1))
-    if not cfg.corners:
-        return _torque_ratio(model, *joint_state(path, timing), cfg.method)
-    return _continuous_ratio(cfg, model, path, timing)
+        ratio = _torque_ratio(model, *joint_state(path, timing), cfg.method)
+    else:
+        timing = _law_enclosure(tr, T, k / K, (k + 1.0) / K, k / (K - 1))
+        if not cfg.corners:
+            ratio = _torque_ratio(model, *joint_state(path, timing), cfg.method)
+        else:
+            ratio = _continuous_ratio(cfg, model, path, timing)
+    if cfg.torque_reserve:
+        ratio = ratio / (1.0 - cfg.torque_reserve)
+    return ratio
 
 
 def _sqrt_enclosure(u):

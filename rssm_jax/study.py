@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import json
 import os
 import platform
@@ -740,16 +741,21 @@ def run_robustness(
     with the nominal model (Case 2), payload bound ``max(study.payload_bounds)``; every
     executed 1 kHz trajectory re-evaluated under ``robots`` robots sampled in the box.
 
-    Writes ``summary.csv`` (one row per case: violation_rate = share of runs whose max
-    |τ_i| / τ_max,i over the sampled robots exceeds 1 along the executed MJX states,
-    whose q̈ includes the tracking loop's feedback; violation_rate_reference the same
-    along the reference the controller tracked, the paper's view; max ratio per joint,
-    MJX saturations and path deviation), ``runs.csv``, ``fig5.png/pdf`` and provenance.
+    Writes ``summary.csv``, one row per case, with the violations counted four ways: by
+    run (violation_rate: the share of runs in which some sampled robot's |τ_i| / τ_max,i
+    exceeds 1) and by (run, robot) pair (pair_violation_rate: the share of pairs that
+    exceed), each along the executed MJX states, whose q̈ includes the tracking loop's
+    feedback, and along the reference the controller tracked (``_reference``); the max
+    ratio per joint; max_feedback_ratio, the largest |τ(executed) − τ(reference)| / τ_max
+    of the nominal robot, i.e. the torque the feedback adds (what
+    ``stop_time.torque_reserve`` is for); MJX saturations and path deviation. Also
+    ``runs.csv``, ``fig5.png/pdf`` and provenance.
     """
     import dataclasses
 
     import pandas as pd
 
+    from rssm_jax.dynamics import rnea
     from rssm_jax.metrics import max_torque_ratios
     from rssm_jax.plots import fig5_boxplots
 
@@ -764,6 +770,12 @@ def run_robustness(
     sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
     sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
     ratios_fn = jax.jit(max_torque_ratios)
+
+    @jax.jit
+    def feedback_fn(q, qd, qdd, q_ref, qd_ref, qdd_ref):
+        tau = jax.vmap(functools.partial(rnea, robot))
+        return jnp.max(jnp.abs(tau(q, qd, qdd) - tau(q_ref, qd_ref, qdd_ref)) / robot.tau_max)
+
     rows = []
     for case in ("ia_rnea", "nominal"):
         c = cfg.replace("study", planning=case)
@@ -772,20 +784,23 @@ def run_robustness(
         m, rec = sim.simulate(inputs, robot, simcfg, devices=devices)
         say(f"{case}: simulated ({time.perf_counter() - t0:.0f} s)")
         for r in range(R):
-            # (n,) worst over the sampled robots, along the executed and the reference states.
-            worst, ref = (
-                np.asarray(jnp.max(ratios_fn(sampled, *states, robot.tau_max), axis=0))
-                for states in (
-                    (rec["plant_q"][r], rec["plant_qd"][r], rec["plant_qdd"][r]),
-                    (rec["ref_q"][r], rec["ref_qd"][r], rec["ref_qdd"][r]),
-                )
+            executed = (rec["plant_q"][r], rec["plant_qd"][r], rec["plant_qdd"][r])
+            reference = (rec["ref_q"][r], rec["ref_qd"][r], rec["ref_qdd"][r])
+            # (robots, n) worst over time, along the executed and the reference states.
+            per_robot, per_robot_ref = (
+                np.asarray(ratios_fn(sampled, *states, robot.tau_max))
+                for states in (executed, reference)
             )
+            worst, ref = per_robot.max(axis=0), per_robot_ref.max(axis=0)
             row = dict(
                 case=case,
                 run=r,
                 violated=bool(worst.max() > 1.0),
                 violated_reference=bool(ref.max() > 1.0),
+                robots_violated=int(np.sum(per_robot.max(axis=1) > 1.0)),
+                robots_violated_reference=int(np.sum(per_robot_ref.max(axis=1) > 1.0)),
                 reference_max_ratio=float(ref.max()),
+                max_feedback_ratio=float(feedback_fn(*executed, *reference)),
             )
             row.update({f"max_ratio_{j + 1}": float(worst[j]) for j in range(robot.n)})
             row.update(
@@ -802,6 +817,12 @@ def run_robustness(
     summary = g[ratio_cols].max()
     summary.insert(0, "violation_rate", g["violated"].mean())
     summary.insert(1, "violation_rate_reference", g["violated_reference"].mean())
+    summary.insert(2, "pair_violation_rate", g["robots_violated"].sum() / (g.size() * robots))
+    summary.insert(
+        3, "pair_violation_rate_reference",
+        g["robots_violated_reference"].sum() / (g.size() * robots),
+    )
+    summary["max_feedback_ratio"] = g["max_feedback_ratio"].max()
     summary["saturations"] = g["saturations"].sum()
     summary["max_error_rad"] = g["max_error_rad"].max()
     summary["runs"] = g.size()
