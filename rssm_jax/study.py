@@ -806,6 +806,8 @@ def run_robustness(
             row.update(
                 saturations=int(m.saturations[r]),
                 max_error_rad=float(m.max_error[r]),
+                ts_ms=float(m.ts_ms[r]),
+                t_time_s=float(m.t_time_s[r]),
                 r_stops=int(m.r_stops[r]),
                 done=bool(m.done[r]),
             )
@@ -823,6 +825,9 @@ def run_robustness(
         g["robots_violated_reference"].sum() / (g.size() * robots),
     )
     summary["max_feedback_ratio"] = g["max_feedback_ratio"].max()
+    summary["ts_ms"] = g["ts_ms"].mean()
+    summary["t_time_s"] = g["t_time_s"].mean()
+    summary["r_stops"] = g["r_stops"].mean()
     summary["saturations"] = g["saturations"].sum()
     summary["max_error_rad"] = g["max_error_rad"].max()
     summary["runs"] = g.size()
