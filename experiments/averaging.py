@@ -131,6 +131,7 @@ def main():
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--bounds", type=float, nargs=2, default=(0.0, 1.5), help="kg")
     ap.add_argument("--set", action="append", default=[], metavar="table.key=value")
+    ap.add_argument("--save", default="", help="also write the per-check arrays (.npz)")
     args = ap.parse_args()
 
     print("paper Table 1, Δr_SZ,k/Δt_s against 0 kg (m/s):")
@@ -147,6 +148,10 @@ def main():
     print(f"simulated {args.runs} runs x {len(args.bounds)} bounds of {args.config} "
           f"{' '.join(args.set)}: wall {time.perf_counter() - t0:.0f} s")
 
+    if args.save:
+        np.savez_compressed(args.save, mode=rec["mode"], ts=rec["ts"], radii=rec["radii"],
+                            ts_ms=metrics.ts_ms, n_infeasible=metrics.n_infeasible,
+                            bounds=np.asarray(args.bounds))
     sf, st = simcfg.safety, simcfg.stop_time
     r_v = float(np.ravel(sf.r_v)[0])
     r_rest = r_v + sf.v_h * (sf.t_r + st.t_min) + sf.xi
@@ -164,6 +169,12 @@ def main():
         print(f"{bound:.2f} kg: T-TIME {np.mean(metrics.t_time_s[lanes]):.2f} s, R-STOPS "
               f"{np.mean(metrics.r_stops[lanes]):.1f}, moving checks {100 * frac:.0f} % "
               f"of a run's ({100 * at_min:.0f} % of them at t_min), rest zone {r_rest:.3f} m")
+        for lane, c in zip(lanes, checks, strict=True):
+            ts_m, r_m = rule_values(c, "moving", st.t_min, r_rest)
+            ts_s, _ = rule_values(c, "t_s at stops", st.t_min, r_rest)
+            print(f"  run {lane - b * R}: t_s {1e3 * ts_m.mean():5.1f} ms, r1 {r_m.mean():.4f} m"
+                  f" over {ts_m.size} moving checks; stops' t_s (ms) "
+                  f"{np.round(1e3 * ts_s, 1).tolist()}; infeasible {metrics.n_infeasible[lane]}")
         for rule in RULES:
             vals = [rule_values(c, rule, st.t_min, r_rest) for c in checks]
             for pooled in (False, True):
