@@ -424,3 +424,22 @@ def test_rounding_is_a_config_field(box, tasks):
     off = float(stop_margin(box, path, state, 0.05, dataclasses.replace(CFG, rounding=False)))
     # The rounded torque enclosure is wider, by rounding error only.
     assert off < on < off + 1e-9
+
+
+def test_a_torque_reserve_keeps_that_share_of_tau_max_free(box, batch, solved):
+    """With torque_reserve r a stop's planned bound stays within (1 − r) τ_max: the stops
+    are no shorter than without the reserve, longer where the limits bind, and feasible
+    under the reserve's own margin."""
+    cfg = dataclasses.replace(CFG, torque_reserve=0.1)
+    paths, states = batch
+    tp = jnp.full(states.gamma.shape, CFG.t_wc)
+    res = _solver(cfg)(box, paths, states, tp)
+    both = np.asarray(res.feasible) & np.asarray(solved.feasible)
+    assert both.sum() >= B // 2
+    ts, ts0 = np.asarray(res.ts)[both], np.asarray(solved.ts)[both]
+    assert np.all(ts >= ts0 - CFG.tol)
+    assert np.any(ts > ts0 + 1e-3)
+    margin = jax.vmap(lambda p, s, T: stop_margin(box, p, s, T, cfg))(paths, states, res.ts)
+    assert np.all(np.asarray(margin)[both] <= 0.0)
+    with pytest.raises(ValueError, match="torque_reserve"):
+        StopTimeConfig(torque_reserve=1.0)

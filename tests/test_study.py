@@ -254,3 +254,26 @@ def test_a_one_at_a_time_table_is_against_its_baseline(tmp_path):
     assert table["d_t_time_s_rise"].abs().max() == 0.0
     (png, _) = sensitivity_tornado(table, str(tmp_path / "tornado"))
     assert os.path.getsize(png) > 10_000
+
+
+def test_robustness_counts_violations_four_ways(tmp_path):
+    """Fig. 5's study on one short run: by run and by (run, robot) pair, executed and
+    reference; a pair's rate never exceeds its run's, and a run counts as violated exactly
+    when one of its robots does."""
+    from rssm_jax.study import run_robustness
+
+    cfg = load_config("configs/quick.toml").replace("study", runs=1, payload_bounds=[1.0])
+    out = str(tmp_path / "robustness")
+    run_robustness(cfg, out, robots=3)
+    runs = pd.read_csv(os.path.join(out, "runs.csv"))
+    summary = pd.read_csv(os.path.join(out, "summary.csv"), index_col=0)
+    assert list(runs["case"]) == ["ia_rnea", "nominal"]
+    for view in ("", "_reference"):
+        assert ((runs[f"robots_violated{view}"] > 0) == runs[f"violated{view}"]).all()
+        rate, pairs = summary[f"violation_rate{view}"], summary[f"pair_violation_rate{view}"]
+        assert ((0 <= pairs) & (pairs <= rate) & (rate <= 1)).all()
+    # The nominal planner ignores the payload: its stops overrun the limits.
+    assert summary.loc["nominal", "violation_rate"] == 1.0
+    assert summary.loc["ia_rnea", "violation_rate"] == 0.0
+    assert (summary["max_feedback_ratio"] > 0).all()
+    assert os.path.getsize(os.path.join(out, "fig5.png")) > 0
