@@ -1,6 +1,6 @@
 """Which averaging makes Table 1's t_s and r_sz columns consistent with eq. 2?
 
-nice -n 19 .venv/bin/python experiments/averaging.py [--config configs/table1.toml]
+python experiments/averaging.py [--config configs/table1.toml]
     [--runs 3] [--bounds 0.0 1.5] [--set table.key=value ...]
 
 At one check, eq. 2 gives r_SZ,k = r_v + S_r,k + S_s,k + v_h (t_r + t_s) + ξ, so a radius
