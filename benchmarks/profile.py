@@ -13,12 +13,13 @@ On a CPU the trace holds no device kernels; the XLA ops of the host threads are 
 
 from __future__ import annotations
 
-import argparse
 import collections
 import glob
 import json
 import tempfile
 import time
+
+import _study_args
 
 import rssm_jax
 
@@ -34,7 +35,6 @@ from jax._src.lib import _profile_data  # noqa: E402
 from rssm_jax import plant as plant_mod  # noqa: E402
 from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax import study as st  # noqa: E402
-from rssm_jax.config import load_config  # noqa: E402
 
 
 def _union_ns(intervals) -> int:
@@ -80,15 +80,7 @@ def kernel_summary(path: str) -> dict:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("config")
-    ap.add_argument("--runs", type=int, default=None)
-    ap.add_argument("--top", type=int, default=30)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args(argv)
-    cfg = load_config(args.config)
-    if args.runs is not None:
-        cfg = cfg.replace("study", runs=args.runs)
+    args, cfg = _study_args.parse(__doc__, argv, [("--top", dict(type=int, default=30))])
     robot = cfg.robot()
     simcfg = cfg.sim(robot)
     inputs = jax.block_until_ready(st.study_inputs(cfg, robot))

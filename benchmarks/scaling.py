@@ -13,10 +13,11 @@ say nothing about scaling: only the parity column means something there.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
+
+import _study_args
 
 import rssm_jax
 
@@ -29,18 +30,10 @@ import numpy as np  # noqa: E402
 
 from rssm_jax import simulate as sim  # noqa: E402
 from rssm_jax import study as st  # noqa: E402
-from rssm_jax.config import load_config  # noqa: E402
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("config")
-    ap.add_argument("--runs", type=int, default=None)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args(argv)
-    cfg = load_config(args.config)
-    if args.runs is not None:
-        cfg = cfg.replace("study", runs=args.runs)
+    args, cfg = _study_args.parse(__doc__, argv)
     robot = cfg.robot()
     R, bounds = cfg["study"]["runs"], cfg["study"]["payload_bounds"]
     inputs = st.study_inputs(cfg, robot)
