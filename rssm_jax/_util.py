@@ -38,29 +38,3 @@ def with_fields(obj, **kw):
     for k, v in kw.items():
         object.__setattr__(new, k, v)
     return new
-
-
-def _zeros_of(f, *args):
-    """Zeros shaped as f(*args)'s outputs."""
-    return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), jax.eval_shape(f, *args))
-
-
-def where_needed(need, f, *args):
-    """f(*args) where ``need`` (() bool), zeros of its shapes elsewhere.
-
-    Under ``vmap`` a ``lax.cond`` on a batched predicate runs both branches, so a batch
-    would compute f for every lane at every call; here a batch computes f (vmapped, as
-    it would have been) when any lane needs it, and nothing otherwise."""
-
-    @jax.custom_batching.custom_vmap
-    def g(need, args):
-        return jax.lax.cond(need, lambda a: f(*a), lambda a: _zeros_of(f, *a), args)
-
-    @g.def_vmap
-    def _batched(axis_size, in_batched, need, args):
-        axes = jax.tree.map(lambda b: 0 if b else None, in_batched[1])
-        fb = jax.vmap(lambda a: f(*a), in_axes=(axes,))
-        out = jax.lax.cond(jnp.any(need), fb, lambda a: _zeros_of(fb, a), args)
-        return out, jax.tree.map(lambda _: True, out)
-
-    return g(need, args)

@@ -76,7 +76,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rssm_jax import interval as iv
-from rssm_jax._util import concrete, concrete_fields, select, where_needed
+from rssm_jax._util import concrete, concrete_fields, select
 from rssm_jax._util import static as _static
 from rssm_jax.dynamics import METHODS, ia_friction, ia_rnea, pi_of, rnea
 from rssm_jax.interval import Interval
@@ -992,9 +992,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
                  (xb, kb))
         pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
         m = jnp.max(pieces)
-        # Only Newton steps use the slope: a batch skips its jvp in passes without one.
-        dm = where_needed(c.phase == _NEWTON, functools.partial(_slope, cfg), model, path, tr,
-                          x, jnp.argmax(pieces))
+        dm = _slope(cfg, model, path, tr, x, jnp.argmax(pieces))
         # Every phase's update is cheap next to the pass's torques, which all share; a
         # vmapped batch would compute every branch of a switch anyway.
         updates = (
