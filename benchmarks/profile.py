@@ -29,7 +29,6 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 from jax._src.lib import _profile_data  # noqa: E402
 
 from rssm_jax import plant as plant_mod  # noqa: E402
@@ -129,5 +128,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=4)
     main()
