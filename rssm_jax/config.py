@@ -176,11 +176,13 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
 # [sweep] varies keys of the other tables: "table.key" = [values], crossed (mode =
 # "product"), paired (mode = "zip") or one key at a time with the others at the config's
 # values (mode = "one_at_a_time", the baseline first), each under every payload bound.
-# The robot, its tasks and the runs are shared by every variant, so that runs compare
-# pairwise across the variants; these keys are not swept.
+# The robot and the runs are shared by every variant, and the tasks by the variants of one
+# [task] table, so that runs compare pairwise across the variants; these keys are not
+# swept (a task's waypoints and segment time set the path's shape and duration).
 SWEEP_MODES = ("product", "zip", "one_at_a_time")
 _UNSWEPT = ("study.name", "study.runs", "study.seed", "study.payload_bounds",
-            "study.chunk_runs", "study.slots", "robot.*", "task.*")
+            "study.chunk_runs", "study.slots", "robot.*", "task.waypoints",
+            "task.segment_time")
 
 
 def _sweep_key(key: str) -> tuple[str, str]:
@@ -192,8 +194,9 @@ def _sweep_key(key: str) -> tuple[str, str]:
         )
     if key in _UNSWEPT or f"{table}.*" in _UNSWEPT:
         raise ConfigError(
-            f"sweep.\"{key}\": not sweepable (every variant shares the robot, the tasks and "
-            f"the runs: {', '.join(_UNSWEPT)}); study.payload_bounds is an axis already"
+            f"sweep.\"{key}\": not sweepable (every variant shares the robot, the runs and "
+            f"the tasks' shape: {', '.join(_UNSWEPT)}); study.payload_bounds is an axis "
+            "already"
         )
     return table, name
 

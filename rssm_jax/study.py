@@ -130,9 +130,18 @@ def _keys(cfg: StudyConfig, runs: int):
     return jax.vmap(lambda r: jax.random.fold_in(seed, r))(jnp.arange(runs))
 
 
-def _draw(cfg: StudyConfig, robot):
-    """The task sampler over a batch of keys, under the widest box of the study (of each
-    distinct uncertainty of a sweep: a task passes under all of them)."""
+def _task_configs(cfg: StudyConfig, robot) -> list:
+    """Each sweep point's TaskConfig as its tasks are drawn, verifying with every ia_rnea
+    method of the sweep (points with one TaskConfig share their tasks)."""
+    per = [cfg.variant(p).task(robot) for p in cfg.points()]
+    methods = tuple(dict.fromkeys(t.method for t in per))
+    method = methods[0] if len(methods) == 1 else methods
+    return [dataclasses.replace(t, method=method) for t in per]
+
+
+def _draw(cfg: StudyConfig, robot, task):
+    """The task sampler of ``task`` over a batch of keys, under the widest box of the
+    study (of each distinct uncertainty of a sweep: a task passes under all of them)."""
     top = max(cfg["study"]["payload_bounds"])
     uncs = []
     for point in cfg.points():
@@ -141,21 +150,29 @@ def _draw(cfg: StudyConfig, robot):
             uncs.append(u)
     boxes = [param_box(robot, u) for u in uncs]
     widest = boxes[0] if len(boxes) == 1 else jax.tree.map(lambda *x: jnp.stack(x), *boxes)
-    task = cfg.task(robot)
     return jax.jit(jax.vmap(lambda k: sample_task(k, robot, widest, task)))
 
 
 def _tasks(cfg: StudyConfig, robot, runs: int):
-    """Paths (runs,) drawn under the widest box, identical for every payload bound, and
-    the runs' keys."""
+    """Paths (runs,) of each sweep point (a list, one per point), drawn under the widest
+    box, identical for every payload bound, and the runs' keys."""
     keys = _keys(cfg, runs)
-    return tasks_of(cfg, robot, keys), keys
+    tasks = _task_configs(cfg, robot)
+    drawn = {t: _draw_tasks(cfg, robot, keys, t) for t in dict.fromkeys(tasks)}
+    return [drawn[t] for t in tasks], keys
 
 
-def tasks_of(cfg: StudyConfig, robot, keys) -> Path:
-    """The tasks (len(keys),) of the runs with these keys (each run's task depends on its
-    own key alone, so run r's is the same drawn alone or with the others)."""
-    draw_fn = _draw(cfg, robot)
+def tasks_of(cfg: StudyConfig, robot, keys, point: dict | None = None) -> Path:
+    """The tasks (len(keys),) of the runs with these keys at sweep ``point`` (default the
+    first point); each run's task depends on its own key alone, so run r's is the same
+    drawn alone or with the others."""
+    points = cfg.points()
+    i = points.index(point) if point else 0
+    return _draw_tasks(cfg, robot, keys, _task_configs(cfg, robot)[i])
+
+
+def _draw_tasks(cfg: StudyConfig, robot, keys, task) -> Path:
+    draw_fn = _draw(cfg, robot, task)
     draw = jax.tree.map(np.asarray, draw_fn(keys))
     # A run whose candidates all fail draws again from keys of its own (fold_in(k, 100 + a)),
     # so every other run keeps its task and the result stays a function of the seed.
@@ -204,9 +221,10 @@ def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
 
 
 def _group_batch(variants, lane: dict, robot, paths, keys, runs: slice) -> sim.RunInputs:
-    """The batch of a group of sweep variants (variant-major, each as :func:`_batch`),
-    with the group's per-lane values (``lane``: {"part.field": (variants, ...)})."""
-    parts = [_batch(v, robot, paths, keys, runs) for v in variants]
+    """The batch of a group of sweep variants (variant-major, each as :func:`_batch` with
+    its own tasks, ``paths`` one per variant), with the group's per-lane values
+    (``lane``: {"part.field": (variants, ...)})."""
+    parts = [_batch(v, robot, p, keys, runs) for v, p in zip(variants, paths, strict=True)]
     inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
     per = len(variants[0]["study"]["payload_bounds"]) * (runs.stop - runs.start)
     rep = {k: jnp.repeat(jnp.asarray(v), per, axis=0) for k, v in lane.items()}
@@ -220,8 +238,9 @@ def _batch_shapes(variants, lane, robot, runs: range, lanes: int, widest) -> sim
 
     def batch():
         keys = _keys(widest, R)
-        paths = _draw(widest, robot)(keys).path
-        return _group_batch(variants, lane, robot, paths, keys, slice(runs.start, runs.stop))
+        paths = _draw(widest, robot, _task_configs(widest, robot)[0])(keys).path
+        return _group_batch(variants, lane, robot, [paths] * len(variants), keys,
+                            slice(runs.start, runs.stop))
 
     full = jax.eval_shape(batch)
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype), full)
@@ -233,7 +252,7 @@ def run_inputs(cfg: StudyConfig, robot, bound: float, run: int,
     as the study builds it: its task drawn alone from its own key (see :func:`tasks_of`)."""
     keys = _keys(cfg, cfg["study"]["runs"])[run : run + 1]
     one = cfg.variant(point or {})
-    return _inputs(one, robot, tasks_of(cfg, robot, keys), keys, bound, slice(0, 1))
+    return _inputs(one, robot, tasks_of(cfg, robot, keys, point), keys, bound, slice(0, 1))
 
 
 def _lane_groups(variants, robot) -> list[tuple[sim.SimConfig, list[int], dict]]:
@@ -256,7 +275,8 @@ def sweep_batches(cfg: StudyConfig, robot=None) -> list[tuple[sim.SimConfig, sim
     paths, keys = _tasks(cfg, robot, R)
     vs = [cfg.variant(p) for p in cfg.points()]
     return [
-        (base, _group_batch([vs[i] for i in idx], lane, robot, paths, keys, slice(0, R)))
+        (base, _group_batch([vs[i] for i in idx], lane, robot, [paths[i] for i in idx], keys,
+                            slice(0, R)))
         for base, idx, lane in _lane_groups(vs, robot)
     ]
 
@@ -507,8 +527,8 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
             for gi, (base, idx, lane) in enumerate(groups):
                 lanes, every = group_lanes(idx, n, kept)
                 where = {global_lane: k for k, global_lane in enumerate(every)}
-                inputs = _group_batch([variants[i] for i in idx], lane, robot, paths, keys,
-                                      slice(runs.start, runs.stop))
+                inputs = _group_batch([variants[i] for i in idx], lane, robot,
+                                      [paths[i] for i in idx], keys, slice(runs.start, runs.stop))
                 inputs = jax.tree.map(lambda x, pick=[where[i] for i in lanes]: x[np.array(
                     pick, dtype=int)], inputs)
                 seen = [0.0]
@@ -748,8 +768,9 @@ def run_robustness(
     feedback, and along the reference the controller tracked (``_reference``); the max
     ratio per joint; max_feedback_ratio, the largest |τ(executed) − τ(reference)| / τ_max
     of the nominal robot, i.e. the torque the feedback adds (what
-    ``stop_time.torque_reserve`` is for); MJX saturations and path deviation. Also
-    ``runs.csv``, ``fig5.png/pdf`` and provenance.
+    ``stop_time.torque_reserve`` is for); MJX saturations and path deviation; t_s and
+    R-STOPS averaged over every run and T-TIME over the runs done (``done`` of ``runs``).
+    Also ``runs.csv``, ``fig5.png/pdf`` and provenance.
     """
     import dataclasses
 
@@ -766,7 +787,7 @@ def run_robustness(
     R = cfg["study"]["runs"]
     bound = max(cfg["study"]["payload_bounds"])
     box = param_box(robot, cfg.uncertainty(bound))
-    paths, keys = _tasks(cfg, robot, R)
+    (paths, *_), keys = _tasks(cfg, robot, R)
     sample_keys = jax.random.split(jax.random.PRNGKey(cfg["study"]["seed"] + 7), robots)
     sampled = jax.vmap(lambda k: sample_params(k, box))(sample_keys)
     ratios_fn = jax.jit(max_torque_ratios)
@@ -826,11 +847,12 @@ def run_robustness(
     )
     summary["max_feedback_ratio"] = g["max_feedback_ratio"].max()
     summary["ts_ms"] = g["ts_ms"].mean()
-    summary["t_time_s"] = g["t_time_s"].mean()
+    summary["t_time_s"] = df[df["done"]].groupby("case", sort=False)["t_time_s"].mean()
     summary["r_stops"] = g["r_stops"].mean()
     summary["saturations"] = g["saturations"].sum()
     summary["max_error_rad"] = g["max_error_rad"].max()
     summary["runs"] = g.size()
+    summary["done"] = g["done"].sum()
     _atomic_write(os.path.join(out_dir, "runs.csv"), df.to_csv(index=False))
     _atomic_write(os.path.join(out_dir, "summary.csv"), summary.to_csv())
     fig5_boxplots(df, os.path.join(out_dir, "fig5"))

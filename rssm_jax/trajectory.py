@@ -24,6 +24,7 @@ rad, s; γ is dimensionless, γ̇ in 1/s, γ̈ in 1/s².
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -393,7 +394,8 @@ class TaskConfig:
     check_points: int = _static(default=33)
     velocity_scale: float = _static(default=1.0)
     torque_scale: float = _static(default=1.0)
-    method: str = _static(default="regressor")
+    # The ia_rnea method that verifies a torque test; several (a tuple): each must pass.
+    method: str | tuple[str, ...] = _static(default="regressor")
 
     def __post_init__(self):
         if self.n_waypoints < 1:
@@ -469,8 +471,8 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     (max(|lo|, |hi|) <= torque_scale * tau_max) and the first that passes both is taken.
     ``box`` should be the widest uncertainty of the study, so the same task (same key)
     serves every payload bound; boxes stacked on a leading axis (a sweep over the
-    uncertainty) must each pass. If none passes, ``valid`` is False and the first
-    candidate is returned.
+    uncertainty), and each method of a tuple ``cfg.method`` (a sweep over it), must each
+    pass. If none passes, ``valid`` is False and the first candidate is returned.
     """
     from rssm_jax.dynamics import ia_rnea  # deferred: dynamics is only needed here
 
@@ -490,13 +492,18 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     idx = jnp.nonzero(vel_ok, size=M, fill_value=0)[0]
     picked = full[idx]  # (M, W + 1, n)
 
+    methods = (cfg.method,) if isinstance(cfg.method, str) else cfg.method
+
     def torque_ok(w, box):
         q, qd, qdd = _segment_states(w, cfg.segment_time, cfg.check_points)
         flat = lambda x: x.reshape(-1, n)
-        tau = jax.vmap(lambda a, b, c: ia_rnea(box, a, b, c, method=cfg.method))(
-            flat(q), flat(qd), flat(qdd)
-        )
-        return jnp.all(iv.abs_max(tau) <= cfg.torque_scale * box.nominal.tau_max)
+        ok = []
+        for m in methods:
+            tau = jax.vmap(lambda a, b, c, m=m: ia_rnea(box, a, b, c, method=m))(
+                flat(q), flat(qd), flat(qdd)
+            )
+            ok.append(jnp.all(iv.abs_max(tau) <= cfg.torque_scale * box.nominal.tau_max))
+        return functools.reduce(jnp.logical_and, ok)
 
     if box.mass.lo.ndim == 1:
         ok_torque = jax.lax.map(lambda w: torque_ok(w, box), picked)

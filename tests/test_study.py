@@ -222,6 +222,27 @@ def test_sweep_batches_split_by_program_and_planning():
     assert idx == [0, 1] and lane["safety.xi"].tolist() == [0.01, 0.02]
 
 
+def test_a_sweep_over_the_task_box_draws_each_points_tasks():
+    """A swept [task] key gives each value tasks of its own from the same keys (the
+    baseline's those of the config alone), and every point one batch; a swept method
+    verifies the tasks with each method."""
+    from rssm_jax.study import _task_configs, _tasks, sweep_batches, tasks_of
+
+    cfg = load_config("configs/quick.toml", ["sweep.task.range_fraction=[1.0, 0.5]"])
+    robot = cfg.robot()
+    (full, half), keys = _tasks(cfg, robot, 2)
+    alone = load_config("configs/quick.toml")
+    np.testing.assert_array_equal(full.waypoints, tasks_of(alone, robot, keys).waypoints)
+    mid, span = 0.5 * (robot.q_lo + robot.q_hi), 0.25 * (robot.q_hi - robot.q_lo)
+    w = np.asarray(half.waypoints[:, 1:])
+    assert np.all(w >= np.asarray(mid - span)) and np.all(w <= np.asarray(mid + span))
+    assert not np.allclose(w, np.asarray(full.waypoints[:, 1:]))
+    ((_, inputs),) = sweep_batches(cfg, robot)
+    np.testing.assert_array_equal(inputs.path.waypoints[4:6], half.waypoints)
+    both = load_config("configs/quick.toml", ['sweep.stop_time.method=["regressor", "naive"]'])
+    assert {t.method for t in _task_configs(both, robot)} == {("regressor", "naive")}
+
+
 def test_a_one_axis_sweep_summarises_per_point():
     from rssm_jax.study import _per_point, summarise, table1_markdown
 
