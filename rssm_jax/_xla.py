@@ -66,3 +66,23 @@ def configure_cpu() -> str:
         )
     os.environ["XLA_FLAGS"] = new
     return new
+
+
+def compile_cache_dir() -> str:
+    """XLA's persistent compile cache: ``RSSM_JAX_CACHE``, default
+    ``~/.cache/rssm_jax/xla``; "" for none."""
+    return os.environ.get("RSSM_JAX_CACHE", os.path.expanduser("~/.cache/rssm_jax/xla"))
+
+
+def use_compile_cache() -> str:
+    """Points jax at :func:`compile_cache_dir` (programs that take a second or more to
+    compile are kept), so that a rerun compiles only what changed; returns the folder.
+    Takes effect only before jax's first compile in the process."""
+    import jax
+
+    cache = compile_cache_dir()
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    return cache
+

@@ -18,6 +18,8 @@ import os
 import sys
 import time
 
+from rssm_jax._xla import use_compile_cache
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="rssm-jax", description=__doc__)
@@ -107,10 +109,7 @@ def main(argv=None) -> int:
         return 2
     # XLA's persistent cache lets a rerun of a config skip the chunk's compile;
     # RSSM_JAX_CACHE="" turns it off.
-    cache = os.environ.get("RSSM_JAX_CACHE", os.path.expanduser("~/.cache/rssm_jax/xla"))
-    if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    use_compile_cache()
     devices = None
     if getattr(args, "device", None) is not None:
         try:

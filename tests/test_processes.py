@@ -22,7 +22,7 @@ def _port() -> int:
 
 def _job(out, sets=((), ())):
     """Runs configs/quick.toml as 2 processes of one CPU device each; (return codes, logs)."""
-    env = dict(os.environ, JAX_PLATFORMS="cpu", RSSM_JAX_CACHE="",
+    env = dict(os.environ, JAX_PLATFORMS="cpu",
                XLA_FLAGS="--xla_force_host_platform_device_count=1")
     port = _port()
     procs = [

@@ -123,6 +123,7 @@ SHARDED = textwrap.dedent(
     rssm_jax.configure_cpu()
     import jax, numpy as np
     jax.config.update("jax_enable_x64", True)
+    rssm_jax._xla.use_compile_cache()  # as conftest does for the tests in-process
     import test_simulate as ts
     from rssm_jax import simulate as sim
     from rssm_jax.human import HumanConfig
