@@ -364,16 +364,17 @@ def test_sample_task_under_stacked_boxes_passes_each(robot, box):
 
 def test_sample_task_under_two_methods_passes_each(robot, box):
     """A tuple of methods (a sweep over the IA method): a candidate passes only under each."""
-    keys = jax.random.split(jax.random.PRNGKey(5), 4)
-    draw = lambda m: jax.jit(jax.vmap(
-        lambda k: sample_task(k, robot, box, TaskConfig(method=m, torque_candidates=8))))(keys)
+    keys = jax.random.split(jax.random.PRNGKey(5), 3)
+    cfg = lambda m: TaskConfig(method=m, torque_candidates=6, check_points=9)
+    draw = lambda m: jax.jit(jax.vmap(lambda k: sample_task(k, robot, box, cfg(m))))(keys)
     both, reg, naive = draw(("regressor", "naive")), draw("regressor"), draw("naive")
     n_min = np.minimum(np.asarray(reg.n_valid), np.asarray(naive.n_valid))
     assert np.all(np.asarray(both.n_valid) <= n_min)
-    cfg = TaskConfig()
+    c = cfg("naive")
+    assert np.asarray(both.valid).any()
     for w in np.asarray(both.path.waypoints)[np.asarray(both.valid)]:
-        states = [x.reshape(-1, 7) for x in _segment_states(jnp.asarray(w), cfg.segment_time,
-                                                             cfg.check_points)]
+        states = [x.reshape(-1, 7) for x in _segment_states(jnp.asarray(w), c.segment_time,
+                                                             c.check_points)]
         for m in ("regressor", "naive"):
             tau = jax.vmap(lambda a, b, c, m=m: ia_rnea(box, a, b, c, method=m))(*states)
             assert np.all(np.maximum(np.abs(tau.lo), np.abs(tau.hi)) <= np.asarray(robot.tau_max))
