@@ -26,7 +26,7 @@ def fidelity(summary: pd.DataFrame) -> pd.DataFrame:
     """Rows per metric: |ours − paper| / paper (%) per bound, the rises (%) and their
     difference (points)."""
     bounds = summary.index.to_numpy(float)
-    if not np.allclose(bounds, PAPER_BOUNDS):
+    if bounds.shape != (len(PAPER_BOUNDS),) or not np.allclose(bounds, PAPER_BOUNDS):
         raise SystemExit(f"payload bounds {bounds.tolist()}: need the paper's {PAPER_BOUNDS}")
     rows = {}
     for key, name in NAMES.items():

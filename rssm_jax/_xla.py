@@ -77,7 +77,7 @@ def compile_cache_dir() -> str:
 def use_compile_cache() -> str:
     """Points jax at :func:`compile_cache_dir` (programs that take a second or more to
     compile are kept), so that a rerun compiles only what changed; returns the folder.
-    Takes effect only before jax's first compile in the process."""
+    The first folder a process sets is the one it keeps."""
     import jax
 
     cache = compile_cache_dir()

@@ -125,9 +125,9 @@ def main(argv=None) -> int:
         for point in cfg.points():
             try:
                 cfg.variant(point).sim(robot)
+                cfg.variant(point).task(robot)
             except ConfigError as e:
                 raise ConfigError(f"sweep point {point}: {e}" if point else str(e)) from None
-        cfg.task(robot)
         if args.cmd == "robustness" and cfg.axes:
             raise ConfigError("[sweep]: robustness runs one setting; remove the [sweep] table")
 

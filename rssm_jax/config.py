@@ -178,11 +178,12 @@ SCHEMA: dict[str, dict[str, tuple[Any, dict]]] = {
 # values (mode = "one_at_a_time", the baseline first), each under every payload bound.
 # The robot and the runs are shared by every variant, and the tasks by the variants of one
 # [task] table, so that runs compare pairwise across the variants; these keys are not
-# swept (a task's waypoints and segment time set the path's shape and duration).
+# swept (a task's waypoints and segment time set the path's shape and duration; the tasks
+# of a sweep pass under each method it plans with, so stop_time.method is the axis).
 SWEEP_MODES = ("product", "zip", "one_at_a_time")
 _UNSWEPT = ("study.name", "study.runs", "study.seed", "study.payload_bounds",
             "study.chunk_runs", "study.slots", "robot.*", "task.waypoints",
-            "task.segment_time")
+            "task.segment_time", "task.method")
 
 
 def _sweep_key(key: str) -> tuple[str, str]:

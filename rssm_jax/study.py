@@ -132,7 +132,8 @@ def _keys(cfg: StudyConfig, runs: int):
 
 def _task_configs(cfg: StudyConfig, robot) -> list:
     """Each sweep point's TaskConfig as its tasks are drawn, verifying with every ia_rnea
-    method of the sweep (points with one TaskConfig share their tasks)."""
+    method the sweep's points verify with (``task.method``, or their ``stop_time.method``
+    where it is unset); points with one TaskConfig share their tasks."""
     per = [cfg.variant(p).task(robot) for p in cfg.points()]
     methods = tuple(dict.fromkeys(t.method for t in per))
     method = methods[0] if len(methods) == 1 else methods

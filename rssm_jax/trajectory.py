@@ -467,8 +467,9 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     shrunk by ``cfg.limit_margin``. A candidate passes the velocity test when every
     segment's peak speed |Δq| p'(1/2) / segment_time (exact for the quintic) is within
     ``velocity_scale * qd_max``; the first ``torque_candidates`` that pass are checked for
-    torque on ``check_points`` nominal states per segment with ``ia_rnea(box, ...)``
-    (max(|lo|, |hi|) <= torque_scale * tau_max) and the first that passes both is taken.
+    torque on ``check_points`` nominal states per segment with ``ia_rnea(box, ...,
+    method=cfg.method)`` (max(|lo|, |hi|) <= torque_scale * tau_max; each method of a
+    tuple) and the first that passes both is taken.
     ``box`` should be the widest uncertainty of the study, so the same task (same key)
     serves every payload bound; boxes stacked on a leading axis (a sweep over the
     uncertainty), and each method of a tuple ``cfg.method`` (a sweep over it), must each

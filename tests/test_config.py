@@ -82,7 +82,7 @@ def test_missing_file(tmp_path, capsys):
 
 @pytest.mark.parametrize("robots", [0, 100_001])
 def test_robots_outside_its_range_is_an_error(tmp_path, capsys, monkeypatch, robots):
-    monkeypatch.setenv("RSSM_JAX_CACHE", "")  # leave this process's jax config alone
+    monkeypatch.setenv("RSSM_JAX_CACHE", "")  # the CLI sets no cache folder of its own
     out = tmp_path / "out"
     args = ["robustness", "configs/quick.toml", "--robots", str(robots), "--out", str(out)]
     assert main(args) == 2
@@ -193,6 +193,7 @@ def test_study_without_valid_tasks_exits_with_its_error(tmp_path):
         (["sweep.human.speed=[1.0, 9.0]"], r"sweep: human.speed: 9.0 is outside \[0.0, 5.0\]"),
         (["sweep.study.runs=[1, 2]"], r'sweep."study.runs": not sweepable'),
         (['sweep.robot.model=["a.xml"]'], r'sweep."robot.model": not sweepable'),
+        (['sweep.task.method=["naive", "regressor"]'], r'sweep."task.method": not sweepable'),
         (["sweep.human.sped=[1.0]"], r'sweep."human.sped": not a config key'),
         (["sweep.human.speed=[1.0, 1.0]"], r'sweep."human.speed": values must be distinct'),
         (["sweep.human.speed=1.0"], r'sweep."human.speed": expected a non-empty list'),
@@ -208,6 +209,16 @@ def test_study_without_valid_tasks_exits_with_its_error(tmp_path):
 def test_sweeps_and_overrides_name_the_bad_key(sets, message):
     with pytest.raises(ConfigError, match=message):
         load_config("configs/quick.toml", sets)
+
+
+def test_a_swept_task_value_without_room_is_refused_before_anything_runs(tmp_path, capsys):
+    out = tmp_path / "o"
+    argv = ["run", "configs/quick.toml", "--set", "sweep.task.range_fraction=[1.0, 0.02]",
+            "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "sweep point" in err and "task.limit_margin: 0.1 rad leaves no room" in err, err
+    assert not out.exists()
 
 
 def test_a_sweep_crosses_or_zips_its_axes_and_overrides_replace_keys():

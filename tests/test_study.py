@@ -134,8 +134,8 @@ def test_a_robot_from_a_model_file_runs_end_to_end(tmp_path):
 def test_a_sweep_in_one_batch_matches_each_point_run_alone(tmp_path):
     """Two sweep points that differ in a human, safety, supervisor and stop-time key each
     (per-lane values of one program) give the rows of the point run as its own study:
-    integers and flags equal, floats within 1e-9 (the first point, off quick.toml's
-    values in every swept key; the second is quick.toml's own)."""
+    integers and flags equal, floats within 1e-9 (the first point, off the defaults in
+    every swept key; the second has the defaults in them)."""
     cfg = load_config("configs/quick.toml", [
         "study.payload_bounds=[1.0]", "human.turn_s=2.1", 'sweep.mode="zip"',
         "sweep.human.speed=[1.3, 1.6]", "sweep.human.origin=[[0.5, 0.1], [0.5, 0.0]]",
