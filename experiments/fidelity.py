@@ -5,12 +5,16 @@ python experiments/fidelity.py results/table1_paper [results/table1 ...]
 For each results folder (a study at the paper's seven payload bounds, ``summary.csv``)
 prints, per metric (t_s, r_sz,1..4, T-TIME, R-STOPS), |ours − paper| / paper (%) at
 every bound, and the rise from the first bound to the last, ours and the paper's (%),
-with their difference in percentage points.
+with their difference in percentage points. Then where T-TIME's time goes: the share
+of a run the robot stands (T-TIME − t_n, over T-TIME, t_n the nominal path's duration),
+the time lost per stop, the stops per simulated second, and how many runs take as long
+as the paper's mean T-TIME; the paper's columns imply the same quantities from its means.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 import numpy as np
@@ -40,6 +44,33 @@ def fidelity(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows).T
 
 
+def standing(runs: pd.DataFrame, t_n: float) -> pd.DataFrame:
+    """Rows per bound: the share of T-TIME the robot stands (%), the time lost per stop
+    (s) and the stops per second, ours (means over finished runs) and the paper's (from
+    its means), and the runs of ours at least as long as the paper's mean T-TIME."""
+    done = runs[runs["done"].astype(bool)]
+    paper = dict(zip(PAPER_BOUNDS, zip(PAPER_TABLE1["t_time_s"], PAPER_TABLE1["r_stops"],
+                                       strict=True), strict=True))
+    rows = {}
+    for b, g in done.groupby("payload_bound_kg"):
+        t, n = g["t_time_s"].mean(), g["r_stops"].mean()
+        pt, pn = paper[min(paper, key=lambda k: abs(k - b))]
+        rows[f"{b:.2f}"] = {
+            "standing %, ours": 100 * (t - t_n) / t, "standing %, paper": 100 * (pt - t_n) / pt,
+            "lost per stop (s), ours": (t - t_n) / n, "lost per stop (s), paper": (pt - t_n) / pn,
+            "stops per s, ours": n / t, "stops per s, paper": pn / pt,
+            "longest run (s)": g["t_time_s"].max(),
+            "runs >= paper's mean": int((g["t_time_s"] >= pt).sum())}
+    return pd.DataFrame(rows)
+
+
+def _markdown(table: pd.DataFrame, fmt: str = "{:.1f}") -> None:
+    print("| | " + " | ".join(table.columns) + " |")
+    print("|" + " --- |" * (len(table.columns) + 1))
+    for name, row in table.iterrows():
+        print(f"| {name} | " + " | ".join(fmt.format(v) for v in row) + " |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", nargs="+", help="results folders holding summary.csv")
@@ -47,11 +78,12 @@ def main(argv=None):
     for d in args.results:
         summary = pd.read_csv(os.path.join(d, "summary.csv"), index_col="payload_bound_kg")
         print(f"\n## {d}: |ours - paper| / paper (%), rises (%) and their difference (points)\n")
-        table = fidelity(summary)
-        print("| metric | " + " | ".join(table.columns) + " |")
-        print("|" + " --- |" * (len(table.columns) + 1))
-        for name, row in table.iterrows():
-            print(f"| {name} | " + " | ".join(f"{v:.1f}" for v in row) + " |")
+        _markdown(fidelity(summary))
+        with open(os.path.join(d, "provenance.json")) as f:
+            task = json.load(f)["config"]["task"]
+        t_n = task["waypoints"] * task["segment_time"]
+        print(f"\n## {d}: the time the robot stands (t_n = {t_n:g} s)\n")
+        _markdown(standing(pd.read_csv(os.path.join(d, "runs.csv")), t_n), "{:.2f}")
 
 
 if __name__ == "__main__":
