@@ -26,12 +26,18 @@ NAMES = dict(ts_ms="t_s", r_sz_1="r_sz,1", r_sz_2="r_sz,2", r_sz_3="r_sz,3", r_s
              t_time_s="T-TIME", r_stops="R-STOPS")
 
 
+def _paper_bounds(bounds) -> np.ndarray:
+    """The payload bounds (kg), which must be the paper's seven."""
+    bounds = np.asarray(bounds, float)
+    if bounds.shape != (len(PAPER_BOUNDS),) or not np.allclose(bounds, PAPER_BOUNDS):
+        raise SystemExit(f"payload bounds {bounds.tolist()}: need the paper's {PAPER_BOUNDS}")
+    return bounds
+
+
 def fidelity(summary: pd.DataFrame) -> pd.DataFrame:
     """Rows per metric: |ours − paper| / paper (%) per bound, the rises (%) and their
     difference (points)."""
-    bounds = summary.index.to_numpy(float)
-    if bounds.shape != (len(PAPER_BOUNDS),) or not np.allclose(bounds, PAPER_BOUNDS):
-        raise SystemExit(f"payload bounds {bounds.tolist()}: need the paper's {PAPER_BOUNDS}")
+    bounds = _paper_bounds(summary.index)
     rows = {}
     for key, name in NAMES.items():
         ours, paper = summary[key].to_numpy(), np.asarray(PAPER_TABLE1[key])
@@ -49,12 +55,12 @@ def standing(runs: pd.DataFrame, t_n: float) -> pd.DataFrame:
     (s) and the stops per second, ours (means over finished runs) and the paper's (from
     its means), and the runs of ours at least as long as the paper's mean T-TIME."""
     done = runs[runs["done"].astype(bool)]
-    paper = dict(zip(PAPER_BOUNDS, zip(PAPER_TABLE1["t_time_s"], PAPER_TABLE1["r_stops"],
-                                       strict=True), strict=True))
+    groups = list(done.groupby("payload_bound_kg"))
+    _paper_bounds([b for b, _ in groups])
     rows = {}
-    for b, g in done.groupby("payload_bound_kg"):
+    for (b, g), pt, pn in zip(groups, PAPER_TABLE1["t_time_s"], PAPER_TABLE1["r_stops"],
+                              strict=True):
         t, n = g["t_time_s"].mean(), g["r_stops"].mean()
-        pt, pn = paper[min(paper, key=lambda k: abs(k - b))]
         rows[f"{b:.2f}"] = {
             "standing %, ours": 100 * (t - t_n) / t, "standing %, paper": 100 * (pt - t_n) / pt,
             "lost per stop (s), ours": (t - t_n) / n, "lost per stop (s), paper": (pt - t_n) / pn,
@@ -64,8 +70,8 @@ def standing(runs: pd.DataFrame, t_n: float) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _markdown(table: pd.DataFrame, fmt: str = "{:.1f}") -> None:
-    print("| | " + " | ".join(table.columns) + " |")
+def _markdown(table: pd.DataFrame, corner: str, fmt: str) -> None:
+    print(f"| {corner} | " + " | ".join(table.columns) + " |")
     print("|" + " --- |" * (len(table.columns) + 1))
     for name, row in table.iterrows():
         print(f"| {name} | " + " | ".join(fmt.format(v) for v in row) + " |")
@@ -78,12 +84,12 @@ def main(argv=None):
     for d in args.results:
         summary = pd.read_csv(os.path.join(d, "summary.csv"), index_col="payload_bound_kg")
         print(f"\n## {d}: |ours - paper| / paper (%), rises (%) and their difference (points)\n")
-        _markdown(fidelity(summary))
+        _markdown(fidelity(summary), "metric", "{:.1f}")
         with open(os.path.join(d, "provenance.json")) as f:
             task = json.load(f)["config"]["task"]
         t_n = task["waypoints"] * task["segment_time"]
         print(f"\n## {d}: the time the robot stands (t_n = {t_n:g} s)\n")
-        _markdown(standing(pd.read_csv(os.path.join(d, "runs.csv")), t_n), "{:.2f}")
+        _markdown(standing(pd.read_csv(os.path.join(d, "runs.csv")), t_n), "bound (kg)", "{:.2f}")
 
 
 if __name__ == "__main__":
