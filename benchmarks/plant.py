@@ -1,14 +1,20 @@
-"""The MJX plant step with and without MuJoCo's constraint solver.
+"""The MJX plant step against a bare ``mjx.step`` of the same model.
 
     python benchmarks/plant.py [--lanes 8,700] [--steps 200] [--reps 7]
 
 Times ``lanes`` vmapped runs of the closed loop's plant (computed-torque control on the
 nominal model + one MJX step under each run's true robot, as ``rssm_jax.plant``) in a
-``lax.scan`` of ``steps`` steps, holding the first waypoint of the benchmark tasks: the
-plant as built (no constraint solver) against the same model with the solver on, i.e.
-the rows of the seven joint limits (never active here). Prints the compile time and the
-median (and min) per step over ``reps`` calls, each kind interleaved with the other, and
-the largest |Δq| between the two after the scan.
+``lax.scan`` of ``steps`` steps, holding the first waypoint of the benchmark tasks, beside
+what it is built from:
+
+- bare ``mjx.step``: the same MJX model shared by every lane, zero command;
+- ``mjx.step`` with each run's true model fields (masses, inertias) but no controller;
+- the plant as built (per-run fields, computed-torque RNEA, smoothed friction);
+- the plant with MuJoCo's constraint solver on, i.e. the rows of the seven joint limits
+  (never active here).
+
+Prints the compile time and the median (and min) per step over ``reps`` calls, the kinds
+interleaved, and the largest |Δq| between the plant with and without the solver.
 """
 
 from __future__ import annotations
@@ -25,16 +31,21 @@ jax.config.update("jax_enable_x64", True)
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from mujoco import mjx  # noqa: E402
 
 from rssm_jax import plant as plant_mod  # noqa: E402
 from rssm_jax import simulate as sim  # noqa: E402
 
 
-def _scan(pl, robot, cfg, steps):
+def _scan(pl, robot, cfg, steps, kind):
     def run(fields, true, q0):
         d = plant_mod.init_data(pl, q0)
 
         def body(d, _):
+            if kind == "bare":
+                return mjx.step(pl.model, d), None
+            if kind == "fields":
+                return mjx.step(pl.model.replace(**fields), d), None
             tau, _ = plant_mod.control(robot, cfg, d.qpos, d.qvel, q0, 0 * q0, 0 * q0)
             return plant_mod.step(pl, fields, true, cfg, d, tau), None
 
@@ -64,11 +75,18 @@ def main(argv=None):
             built.payload,
         )
         compiled, q_end, times = {}, {}, {}
-        for name, pl in (("as built (no solver)", built), ("constraint solver on", solver_on)):
+        kinds = (
+            ("bare mjx.step, one shared model", built, "bare"),
+            ("mjx.step, per-run model fields", built, "fields"),
+            ("as built (no solver)", built, "plant"),
+            ("constraint solver on", solver_on, "plant"),
+        )
+        for name, pl, kind in kinds:
             fields = jax.vmap(lambda t, pl=pl: plant_mod.run_fields(pl, t))(inputs.true)
             a = (fields, inputs.true, inputs.path.waypoints[:, 0])
             t = time.perf_counter()
-            compiled[name] = (_scan(pl, robot, cfg, args.steps).lower(*a).compile(), a)
+            f = _scan(pl, robot, cfg, args.steps, kind).lower(*a).compile()
+            compiled[name] = (f, a)
             times[name] = [time.perf_counter() - t]
             q_end[name] = np.asarray(compiled[name][0](*a))
         for _ in range(args.reps):
