@@ -196,39 +196,55 @@ _SENSITIVITY_METRICS = (
 def sensitivity_table(runs, axes, baseline: dict):
     """A one-at-a-time sweep's table: a row per point (``axis``, ``value``; the baseline
     first, axis "(baseline)", then the axes in order), per metric its mean at the lowest
-    payload bound (``<m>``), its rise to the highest (``<m>_rise``) and both against the
-    baseline (``d_<m>``, ``d_<m>_rise``).
+    payload bound (``<m>``), its rise to the highest (``<m>_rise``), both against the
+    baseline (``d_<m>``, ``d_<m>_rise``) and the standard errors of those changes
+    (``d_<m>_se``, ``d_<m>_rise_se``), each run paired with the baseline's run of the same
+    index (the same task for every key but the task sampler's).
     T-TIME is over the runs that finished. runs: a sweep's ``runs.csv`` DataFrame."""
     import pandas as pd
 
     runs = runs.copy()
     runs.loc[~runs["done"], "t_time_s"] = np.nan
     lo, hi = runs["payload_bound_kg"].min(), runs["payload_bound_kg"].max()
-    rows = []
+    rows, per_run = [], []
     for point, g in runs.groupby(list(axes), sort=False, dropna=False):
         point = dict(zip(axes, point if isinstance(point, tuple) else (point,), strict=True))
         moved = [k for k in axes if point[k] != baseline[k]]
         row = dict(axis=moved[0] if moved else BASELINE,
                    value=point[moved[0]] if moved else BASELINE)
+        # (run,) per metric: its value at the lowest bound and its rise to the highest.
+        wide = g.pivot_table(index="run", columns="payload_bound_kg", dropna=False,
+                             values=[m for m, _ in _SENSITIVITY_METRICS])
+        runs_of = {}
         for m, _ in _SENSITIVITY_METRICS:
             at = g.groupby("payload_bound_kg")[m].mean()
             row[m], row[f"{m}_rise"] = at[lo], at[hi] - at[lo]
+            runs_of[m], runs_of[f"{m}_rise"] = wide[(m, lo)], wide[(m, hi)] - wide[(m, lo)]
         rows.append(row)
+        per_run.append(runs_of)
     out = pd.DataFrame(rows)
     if not (out["axis"] == BASELINE).any():
         raise ValueError(f"sensitivity_table: no runs at the baseline {baseline}")
-    base = out[out["axis"] == BASELINE].iloc[0]
+    b = int(np.flatnonzero(out["axis"] == BASELINE)[0])
+    base = out.iloc[b]
     for m, _ in _SENSITIVITY_METRICS:
         for c in (m, f"{m}_rise"):
             out[f"d_{c}"] = out[c] - base[c]
+            out[f"d_{c}_se"] = [_paired_se(r[c], per_run[b][c]) for r in per_run]
     order = out["axis"].map(lambda a: 0 if a == BASELINE else axes.index(a) + 1)
     return out.iloc[np.argsort(order.to_numpy(), kind="stable")].reset_index(drop=True)
+
+
+def _paired_se(a, b) -> float:
+    """The standard error of mean(a - b) over the runs both have (NaN: fewer than 2)."""
+    d = (a - b).dropna()
+    return float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
 
 
 def sensitivity_tornado(table, stem: str) -> list[str]:
     """A tornado figure of :func:`sensitivity_table`: per metric (columns), its level at the
     lowest payload bound (top row) and its rise to the highest (bottom row) against the
-    baseline, a bar per swept value, grouped by key."""
+    baseline, a bar per swept value with its paired standard error, grouped by key."""
     rows = table[table["axis"] != BASELINE]
     keys = list(dict.fromkeys(rows["axis"]))
     fig, ax = plt.subplots(2, len(_SENSITIVITY_METRICS),
@@ -240,7 +256,8 @@ def sensitivity_tornado(table, stem: str) -> list[str]:
     for j, (m, label) in enumerate(_SENSITIVITY_METRICS):
         for i, (col, what) in enumerate(((m, "at the lowest bound"), (f"{m}_rise", "rise"))):
             a = ax[i, j]
-            a.barh(y, rows[f"d_{col}"], color=colour)
+            a.barh(y, rows[f"d_{col}"], xerr=rows[f"d_{col}_se"].fillna(0.0), color=colour,
+                   error_kw=dict(lw=0.8, capsize=2))
             a.axvline(0.0, color="k", lw=0.8)
             a.set_title(f"{label}, {what}", fontsize=9)
             a.grid(axis="x", alpha=0.3)
