@@ -28,9 +28,9 @@ import json
 import os
 import platform
 import re
+import secrets
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 
@@ -88,8 +88,10 @@ def _zones(df) -> int:
 def _atomic_write(path: str, text: str) -> None:
     d = os.path.dirname(path) or "."
     os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp_")
-    with os.fdopen(fd, "w") as fh:
+    # Opened as open() would (mode 0o666 less the umask), since mkstemp's 0o600 would keep
+    # a shared results folder from its other readers.
+    tmp = os.path.join(d, f".tmp_{secrets.token_hex(8)}")
+    with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "w") as fh:
         fh.write(text)
     os.replace(tmp, path)
 

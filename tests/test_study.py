@@ -307,3 +307,20 @@ def test_robustness_counts_violations_four_ways(tmp_path):
     assert summary.loc["ia_rnea", "violation_rate"] == 0.0
     assert (summary["max_feedback_ratio"] > 0).all()
     assert os.path.getsize(os.path.join(out, "fig5.png")) > 0
+
+
+def test_results_are_written_with_the_mode_open_gives(tmp_path):
+    """A results file is replaced atomically but keeps the mode of a plain open() (0o666
+    less the umask), not a temporary file's 0o600."""
+    from rssm_jax.study import _atomic_write
+
+    old = os.umask(0o022)
+    try:
+        _atomic_write(str(tmp_path / "a" / "runs.csv"), "x\n")
+        with open(tmp_path / "plain", "w") as fh:
+            fh.write("x\n")
+    finally:
+        os.umask(old)
+    mode = lambda p: (tmp_path / p).stat().st_mode & 0o777
+    assert mode("a/runs.csv") == mode("plain") == 0o644
+    assert os.listdir(tmp_path / "a") == ["runs.csv"]
