@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml requirements-lock.txt
 	$(BIN)/pip install -q --no-deps -e '.[dev]'
 	touch $(STAMP)
 
+# Two worker processes, one per core of the 2-core CI machine, each taking whole test files
+# (a file's tests share its compiled programs); -n 0 runs in this process.
 test: $(STAMP)
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check rssm_jax tests benchmarks experiments
