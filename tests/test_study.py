@@ -274,10 +274,12 @@ def test_a_one_at_a_time_table_is_against_its_baseline(tmp_path):
     assert table["d_ts_ms"].tolist() == [0.0, -1.0, 0.0]
     assert table["d_r_stops"].tolist() == [0.0, 0.0, 1.0]
     assert table["d_t_time_s_rise"].abs().max() == 0.0
-    # Paired by run: xi = 0 lowers both runs' t_s by exactly 1 ms (no spread), while the
-    # baseline's two runs differ by 1 ms from each other.
+    # Paired by run: xi = 0 lowers each run's t_s by exactly 1 ms, so the changes have no
+    # spread, though the two runs' t_s differ.
     assert table["d_ts_ms_se"].tolist() == [0.0, 0.0, 0.0]
-    rows[0]["ts_ms"] += 2.0  # the baseline's run 0 at 0 kg: changes 0 and 1 ms against xi = 0
+    # The baseline's run 0 at 0 kg, 2 ms up: the changes at 0 kg become -3 and -1 ms, those
+    # of the rise +2 and 0 ms.
+    rows[0]["ts_ms"] += 2.0
     table = sensitivity_table(pd.DataFrame(rows), axes,
                               {"safety.xi": 0.01, "human.origin": "[0.5, 0.0]"})
     assert table["d_ts_ms_se"][1] == pytest.approx(np.std([-3.0, -1.0], ddof=1) / np.sqrt(2))
