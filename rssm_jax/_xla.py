@@ -2,7 +2,9 @@
 
 jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX far slower
 (jax-ml/jax#33761), so ``--xla_cpu_use_fusion_emitters=false`` is added where this jaxlib
-knows the flag (0.11 aborts on it).
+knows the flag (0.11 aborts on it). ``--xla_cpu_experimental_ynn_fusion_type=`` (no fusion
+types) keeps XLA:CPU from handing the ops of batches of 16 lanes or more to YNNPACK
+fusions, which run the stop-time solve 4-5x slower than XLA's own loops.
 
 ``--xla_force_host_platform_device_count`` is set to the number of cores because one
 XLA:CPU device runs a batch on about one core and :func:`~rssm_jax.simulate.simulate`
@@ -17,6 +19,7 @@ import os
 import sys
 
 CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
+NO_YNN = "--xla_cpu_experimental_ynn_fusion_type="
 HOST_DEVICES = "--xla_force_host_platform_device_count"
 
 
@@ -30,8 +33,10 @@ def _jaxlib_version() -> tuple[int, int]:
 
 
 def wanted_flags() -> str:
-    """The flags this jaxlib takes for MJX on the CPU, and one CPU device per core."""
+    """The flags this jaxlib takes for MJX and the solver on the CPU, and one CPU device
+    per core."""
     flags = [CPU_FLAG] if (0, 7) <= _jaxlib_version() < (0, 11) else []
+    flags.append(NO_YNN)
     flags.append(f"{HOST_DEVICES}={os.cpu_count() or 1}")
     return " ".join(flags)
 

@@ -37,6 +37,7 @@ def test_import_changes_nothing_and_configure_cpu_adds_the_flags():
     lines = _probe(None)
     assert lines[0] == "None False False"  # neither XLA_FLAGS nor jax nor mujoco
     assert count in lines[1].split()
+    assert "--xla_cpu_experimental_ynn_fusion_type=" in lines[1].split()
     assert lines[2].startswith("refused: rssm_jax.configure_cpu() must be called before jax")
     # A flag set by the user is kept, and its value wins over the default.
     lines = _probe("--foo --xla_force_host_platform_device_count=3")
@@ -44,6 +45,31 @@ def test_import_changes_nothing_and_configure_cpu_adds_the_flags():
     flags = lines[1].split()
     assert flags[:2] == ["--foo", "--xla_force_host_platform_device_count=3"]
     assert count not in flags
+
+
+YNN_PROBE = """
+import sys
+import rssm_jax
+if sys.argv[1] == "configured":
+    rssm_jax.configure_cpu()
+import jax
+import jax.numpy as jnp
+jax.config.update("jax_enable_x64", True)
+f = jax.jit(lambda a, b: a @ b)  # 16 lanes of a (7, 7) @ (7, 10) product
+print("__ynn_fusion" in f.lower(jnp.ones((16, 7, 7)), jnp.ones((16, 7, 10))).compile().as_text())
+"""
+
+
+def test_configure_cpu_keeps_batched_ops_out_of_ynnpack():
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = {}
+    for mode in ("bare", "configured"):
+        run = subprocess.run([sys.executable, "-c", YNN_PROBE, mode], env=env,
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr[-2000:]
+        out[mode] = run.stdout.split()[-1]
+    # Without the flag this jaxlib fuses the batched product into YNNPACK; with it, not.
+    assert out == {"bare": "True", "configured": "False"}
 
 
 def test_public_names_load_their_modules():
