@@ -15,7 +15,7 @@ On the same random tasks and states (Panda, Sect. 4.1 uncertainty, payload in [0
 Prints Markdown and writes nothing.
 
     python benchmarks/stoptime.py                       # CPU defaults (a few minutes)
-    python benchmarks/stoptime.py --sizes 1,1000,10000,100000 --vectorize   # a GPU
+    python benchmarks/stoptime.py --sizes 1,1000,10000,100000   # a GPU
 """
 
 from __future__ import annotations
@@ -164,8 +164,8 @@ def main():
     ap.add_argument("--cont-states", type=int, default=100)
     ap.add_argument("--robots", type=int, default=1000)
     ap.add_argument("--sizes", default="1,16,128,1000")
-    ap.add_argument("--vectorize", action="store_true",
-                    help="force vmap (default: vmap on accelerators, lax.map on CPU)")
+    ap.add_argument("--lax-map", action="store_true",
+                    help="evaluate the candidates with lax.map instead of vmap")
     ap.add_argument("--direct", action="store_true",
                     help="also continuous mode with corners=False (eq. 4 in plain intervals)")
     ap.add_argument("--seed", type=int, default=0)
@@ -174,8 +174,8 @@ def main():
     dev = jax.devices()[0]
     robot = panda()
     box = param_box(robot, Uncertainty(payload_mass=(0.0, 1.0)))
-    cfg = StopTimeConfig(vectorize=args.vectorize or None)
-    cont = StopTimeConfig(mode="continuous", vectorize=args.vectorize or None)
+    cfg = StopTimeConfig(vectorize=not args.lax_map)
+    cont = StopTimeConfig(mode="continuous", vectorize=not args.lax_map)
     paths, states, n_tasks = make_states(robot, box, args.states, args.tasks, args.seed)
     S = args.states
     ts_prev = jnp.full((S,), cfg.t_wc)
@@ -325,7 +325,7 @@ def main():
     row("continuous, ParamBox (certificate)", ts_c, f_c, w_c, f"{t_c / C * 1e3:.2f} ms")
     row("samples, nominal RobotModel (Case 2)", ts_n, f_n, w_n, "")
     if args.direct:
-        direct = StopTimeConfig(mode="continuous", corners=False, vectorize=args.vectorize or None)
+        direct = StopTimeConfig(mode="continuous", corners=False, vectorize=not args.lax_map)
         solve_d = solver(direct)
         rd = _block(solve_d(box, pc, stc, tpc))
         t_d = _median_time(solve_d, box, pc, stc, tpc, reps=1)

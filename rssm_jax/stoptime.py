@@ -125,8 +125,8 @@ class StopTimeConfig:
       and only the lowest bracket can hold the optimum) and 2 otherwise (both sides of
       T_prev).
     vectorize: evaluate the candidates (grid, samples, corners) with ``vmap`` (True) or
-      ``lax.map`` (False); None: vmap on accelerators, lax.map on XLA:CPU (which compiles
-      it 3-6× faster and runs it no slower). The results agree to rounding.
+      ``lax.map`` (False, one at a time: less memory for very large batches). The results
+      agree to rounding.
     corners: the continuous mode's corner form (module docstring).
     screen: samples per grid point in the screened grid search (solver step 1 in the
       module docstring); 0 evaluates every grid point in full (the reference path).
@@ -149,7 +149,7 @@ class StopTimeConfig:
     mode: str = _static(default="samples")
     method: str = _static(default="regressor")
     brackets: int | None = _static(default=None)
-    vectorize: bool | None = _static(default=None)
+    vectorize: bool = _static(default=True)
     corners: bool = _static(default=True)
     screen: int = _static(default=1)
     rounding: bool = _static(default=True)
@@ -480,12 +480,8 @@ def _continuous_ratio(cfg: StopTimeConfig, model, path: Path, timing: TimingStat
     return jnp.max(iv.abs_max(tau) / box.nominal.tau_max)
 
 
-def _vectorized(cfg: StopTimeConfig) -> bool:
-    return cfg.vectorize if cfg.vectorize is not None else jax.default_backend() != "cpu"
-
-
 def _map(cfg: StopTimeConfig, f, xs):
-    return jax.vmap(f)(xs) if _vectorized(cfg) else jax.lax.map(f, xs)
+    return jax.vmap(f)(xs) if cfg.vectorize else jax.lax.map(f, xs)
 
 
 def _reversal(tr: Transition, T):
