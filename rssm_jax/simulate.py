@@ -602,7 +602,8 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
 
     - ``check``: the chunk itself (a check and the plant period after it);
     - ``solve``: the check's stop-time solve alone (a stop from the law in force for
-      moving lanes, the restart ramp for stopped ones), the supervisor state held;
+      moving lanes, the restart ramp for stopped ones clear of the human), the
+      supervisor state and the pose held;
     - ``plant``: the plant period alone (control, the run's metrics, ``supervisor_period``
       MJX steps), the supervisor state held;
     - ``step``: ``supervisor_period`` bare ``mjx.step`` calls of the same model and
@@ -629,14 +630,17 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
     k = jnp.full(L, warm, jnp.int32)
     js = jnp.arange(C, dtype=jnp.int32)
 
-    def solve_one(s, i, k):
+    def solve_one(s, q, i, k):
         c = cfg.at_lane(i.lane)
 
         def body(total, j):
             t = ((k + j) * c.supervisor_period) * c.plant.dt
             req = supervisor.solve_request(s, t, c.supervisor, c.stop_time, c.safety)
+            hum = human_capsules(c.human, t, i.phase)
+            clear = supervisor.restart_clear(s, q, nominal, hum, c.supervisor, c.stop_time,
+                                             c.safety)
             res = stoptime.transition_time(i.model, i.path, req.tr, req.ts_prev, c.stop_time,
-                                           active=req.active)
+                                           active=req.active(clear))
             return total + res.ts, None
 
         return jax.lax.scan(body, jnp.zeros(()), js)[0]
@@ -659,7 +663,7 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
     step = jax.jit(jax.vmap(step_one))
     calls = dict(
         check=lambda: _run_chunk(carry, fields, inputs, k, nominal, pl, cfg, C),
-        solve=lambda: solve(sup, inputs, k),
+        solve=lambda: solve(sup, data.qpos, inputs, k),
         plant=lambda: plant(data, acc, sup, inputs, fields, k),
         step=lambda: step(data, fields),
     )

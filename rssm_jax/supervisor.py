@@ -15,8 +15,8 @@ t* = t0 + t_r. A check at t0 (:func:`check`):
   every human capsule by ``hysteresis``, and a torque-feasible restart ramp exists: its
   duration is solved at this check (:func:`~rssm_jax.stoptime.restart_time`, at least
   ``t_ramp``), because a fixed ramp from a pose near the gravity limit can demand more
-  than τ_max. The same batched solve
-  serves the runs that move (a stop) and those that wait (a restart).
+  than τ_max. The same batched solve serves the runs that move (a stop) and those that
+  wait and are clear (a restart; a run the human keeps stopped solves nothing).
 * A run starts STOPPED at γ = 0 and starts its task, on the nominal law, at the first
   check that clears (a robot must not start inside a human's zone).
 * RESTARTING: labelled MOVING again when the ramp is over.
@@ -52,6 +52,7 @@ __all__ = [
     "init_state",
     "SolveRequest",
     "solve_request",
+    "restart_clear",
     "law_timing",
     "reference_timing",
     "check",
@@ -188,11 +189,11 @@ class SolveRequest:
     tr: stoptime.Transition
     ts_prev: jax.Array
 
-    @property
-    def active(self) -> jax.Array:
-        """Whether the lane needs the solve (STOPPING and DONE runs use none: they keep
-        no batched search looping)."""
-        return self.moving | self.waiting
+    def active(self, clear) -> jax.Array:
+        """Whether the lane needs the solve: a moving run, or a waiting one that is
+        ``clear`` (:func:`restart_clear`) to restart. STOPPING and DONE runs, and waiting
+        runs the human keeps stopped, use none: they keep no batched search looping."""
+        return self.moving | (self.waiting & clear)
 
 
 def solve_request(state: SupervisorState, t, scfg: SupervisorConfig,
@@ -214,6 +215,15 @@ def solve_request(state: SupervisorState, t, scfg: SupervisorConfig,
     tr = select(waiting, ramp_tr, stop_tr)
     ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
     return SolveRequest(law, switched, moving, waiting, t_star, s_star, here, tr, ts_prev)
+
+
+def restart_clear(state: SupervisorState, q, nominal, human: Capsule, scfg: SupervisorConfig,
+                  stcfg: stoptime.StopTimeConfig, safety_cfg: safety.SafetyConfig) -> jax.Array:
+    """() bool: every zone of the robot at rest at ``q`` (n,), radius r_v + v_h (t_r + T)
+    + ξ with T the stop time from rest, clears every human capsule (H,) by the
+    hysteresis: what a STOPPED run needs, with a feasible ramp, to restart."""
+    rest = safety.rest_radii(safety_cfg, _rest_stop_time(state.ts_prev, stcfg))
+    return ~safety.danger(nominal, safety_cfg, q, rest + scfg.hysteresis, human)
 
 
 def check(
@@ -239,7 +249,9 @@ def check(
     t_star, s_star, here = req.t_star, req.s_star, req.here
     state = dataclasses.replace(state, law=law)
     mode = state.mode
-    res = stoptime.transition_time(model, path, req.tr, req.ts_prev, stcfg, active=req.active)
+    clear = restart_clear(state, q, nominal, human, scfg, stcfg, safety_cfg)
+    res = stoptime.transition_time(model, path, req.tr, req.ts_prev, stcfg,
+                                   active=req.active(clear))
     T = jnp.where(res.feasible, res.ts, stcfg.t_wc)
     radii = safety.zone_radii(nominal, safety_cfg, q, qd, T, (path, s_star), human)
     dang = safety.danger(nominal, safety_cfg, q, radii, human)
@@ -271,8 +283,6 @@ def check(
     mode_new = jnp.where((mode == STOPPING) & stop_over, STOPPED, mode_new)
     # STOPPED → RESTARTING when the zones at rest clear the human by the hysteresis and
     # the ramp is feasible; at γ = 0 (the start) the task begins on the nominal law.
-    rest = safety.rest_radii(safety_cfg, _rest_stop_time(state.ts_prev, stcfg))
-    clear = ~safety.danger(nominal, safety_cfg, q, rest + scfg.hysteresis, human)
     restart = waiting & clear & res.feasible
     at_start = here.gamma <= 0.0
     tt = jnp.asarray(t, t.dtype)

@@ -82,3 +82,23 @@ def test_restart_ramp_is_the_solved_one():
         if int(st.mode) == sv.MOVING:
             break
     assert tk - t >= float(ref.ts) - 1e-9 and tk - t < float(ref.ts) + 0.005 + 1e-9
+
+
+def test_a_run_the_human_keeps_stopped_solves_no_ramp():
+    robot, box, path = _setup()
+    scfg = sv.SupervisorConfig(t_n=T_N)
+    safety = SafetyConfig()
+    g0, z = jnp.float64(0.5), jnp.float64(0.0)
+    rest = sv.Law(jnp.int32(sv.STOP_LAW), z, TimingState(g0, z, z), jnp.float64(0.1))
+    st = _state(sv.STOPPED, rest)
+    t = 2.0
+    q = joint_state(path, sv.law_timing(rest, t, scfg))[0]
+    tool = np.asarray(tool_point(robot, q))
+    near = HumanConfig(speed=0.0, origin=(float(tool[0]) + 0.2, float(tool[1])))
+    req = sv.solve_request(st, jnp.float64(t), scfg, STOP, safety)
+    for human, clear in ((near, False), (FAR, True)):
+        hum = human_capsules(human, t)
+        assert bool(sv.restart_clear(st, q, robot, hum, scfg, STOP, safety)) is clear
+        assert bool(req.active(jnp.asarray(clear))) is clear  # the ramp is solved only if clear
+    out = _check(st, t, robot, box, path, human_capsules(near, t), scfg, safety)
+    assert int(out.mode) == sv.STOPPED and int(out.next_law.kind) == sv.STOP_LAW
