@@ -1,4 +1,4 @@
-"""XLA flags for MJX on the CPU, set by :func:`configure_cpu` before jax is imported.
+"""XLA flags for MJX and the solver, set by :func:`configure_cpu` before jax is imported.
 
 jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX far slower
 (jax-ml/jax#33761), so ``--xla_cpu_use_fusion_emitters=false`` is added where this jaxlib
@@ -8,8 +8,12 @@ fusions, which run the stop-time solve 4-5x slower than XLA's own loops.
 
 ``--xla_force_host_platform_device_count`` is set to the number of cores because one
 XLA:CPU device runs a batch on about one core and :func:`~rssm_jax.simulate.simulate`
-shards its runs over the devices; it changes nothing on a GPU. ``benchmarks/RESULTS.md``
-has the measurements behind both flags.
+shards its runs over the devices; it changes nothing on a GPU.
+
+``--xla_gpu_autotune_level=0``: XLA:GPU's autotuner times candidate kernels while it
+compiles and keeps the fastest, so the same study's last bits varied from one cold run
+to the next; without it they do not, and the chunk compiles faster. It changes nothing
+on a CPU. ``benchmarks/RESULTS.md`` has the measurements behind every flag.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import sys
 
 CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
 NO_YNN = "--xla_cpu_experimental_ynn_fusion_type="
+NO_AUTOTUNE = "--xla_gpu_autotune_level=0"
 HOST_DEVICES = "--xla_force_host_platform_device_count"
 
 
@@ -33,10 +38,10 @@ def _jaxlib_version() -> tuple[int, int]:
 
 
 def wanted_flags() -> str:
-    """The flags this jaxlib takes for MJX and the solver on the CPU, and one CPU device
-    per core."""
+    """The flags this jaxlib takes for MJX and the solver on the CPU, one CPU device per
+    core, and the GPU autotuner off."""
     flags = [CPU_FLAG] if (0, 7) <= _jaxlib_version() < (0, 11) else []
-    flags.append(NO_YNN)
+    flags += [NO_YNN, NO_AUTOTUNE]
     flags.append(f"{HOST_DEVICES}={os.cpu_count() or 1}")
     return " ".join(flags)
 
