@@ -263,8 +263,8 @@ def main():
         lat.append(time.perf_counter() - t)
     print(f"- single state, jitted, {dev.platform}: median {np.median(lat) * 1e3:.3f} ms, "
           f"p90 {np.percentile(lat, 90) * 1e3:.3f} ms (goal < 0.5 ms on the CPU)\n")
-    # The same solves looped with lax.map instead of vmapped: on XLA:CPU the vmapped
-    # interval dynamics currently run several times slower than a loop over them.
+    # The same solves looped with lax.map instead of vmapped, the batch's solves one at a
+    # time.
     seq = jax.jit(lambda m, p, s, tp: jax.lax.map(
         lambda a: stop_time(m, a[0], a[1], a[2], cfg), (p, s, tp)))
     print("| batch | vmap: wall per batch | vmap: solves/s | lax.map: wall per batch | "

@@ -3,8 +3,9 @@
 jaxlib 0.7-0.10 compile CPU code with fusion emitters that make MJX far slower
 (jax-ml/jax#33761), so ``--xla_cpu_use_fusion_emitters=false`` is added where this jaxlib
 knows the flag (0.11 aborts on it). ``--xla_cpu_experimental_ynn_fusion_type=`` (no fusion
-types) keeps XLA:CPU from handing the ops of batches of 16 lanes or more to YNNPACK
-fusions, which run the stop-time solve 4-5x slower than XLA's own loops.
+types) keeps XLA:CPU from handing wide batched ops (16 lanes or more, or 8 lanes with a
+pass's 16 samples vmapped) to YNNPACK fusions, which run the stop-time solve about 3x
+slower than XLA's own loops (4x for the vmapped 8-lane solve).
 
 ``--xla_force_host_platform_device_count`` is set to the number of cores because one
 XLA:CPU device runs a batch on about one core and :func:`~rssm_jax.simulate.simulate`
@@ -55,7 +56,8 @@ def _with_flags(current: str) -> str:
 
 def configure_cpu() -> str:
     """Adds each of :func:`wanted_flags` to ``XLA_FLAGS`` that is not there yet (a flag you
-    set yourself wins) and returns the new value.
+    set yourself wins) and returns the new value. Despite its name it also turns the GPU
+    autotuner off (module docstring).
 
     Call it before jax is imported, since XLA reads ``XLA_FLAGS`` once; the CLI, the
     Makefile targets, the tests and the scripts in ``experiments/`` and ``benchmarks/`` do.

@@ -1,0 +1,80 @@
+"""A chunk's cost per lane at several batch sizes: what ``study.slots`` trades.
+
+    python benchmarks/lanes.py configs/table1.toml --lanes 8,16,32 [--rounds 4]
+
+Takes the first L lanes of the study's batch for each L, runs them ``--warm`` simulated
+seconds in (compiling that batch's chunk), then times one chunk per L in turn, round
+after round, so that every size sees the same machine load. Prints ms per lane and check
+for each round and their median, on the default device (``XLA_FLAGS=
+--xla_force_host_platform_device_count=1`` on a CPU: one device's batch). A streamed
+study also waits for the busiest lane of a batch of runs in every state and idles lanes
+at its end, which this does not measure: the study itself decides (RESULTS.md, item 22).
+"""
+
+from __future__ import annotations
+
+import time
+
+import _study_args
+
+import rssm_jax
+
+rssm_jax.configure_cpu()  # before jax is imported
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rssm_jax import plant as plant_mod  # noqa: E402
+from rssm_jax import simulate as sim  # noqa: E402
+from rssm_jax import study as st  # noqa: E402
+
+
+def main(argv=None):
+    args, cfg = _study_args.parse(__doc__, argv, [
+        ("--lanes", dict(default="8,16,32")),
+        ("--rounds", dict(type=int, default=4)),
+        ("--warm", dict(type=float, default=2.0, help="simulated seconds before timing")),
+    ])
+    sizes = [int(x) for x in args.lanes.split(",")]
+    bounds = len(cfg["study"]["payload_bounds"])
+    cfg = cfg.replace("study", runs=max(cfg["study"]["runs"], -(-max(sizes) // bounds)))
+    robot = cfg.robot()
+    simcfg = cfg.sim(robot)
+    inputs = jax.block_until_ready(st.study_inputs(cfg, robot))
+    pl = plant_mod.make_plant(robot, simcfg.plant)
+    C = simcfg.checks_per_chunk
+    warm = max(1, round(args.warm / simcfg.check_dt / C)) * C
+    runs = {}
+    for L in sizes:
+        inp = jax.tree.map(lambda x, L=L: x[:L], inputs)
+        fields, carry = sim._init_lanes(pl, robot, inp, simcfg)
+        t0 = time.perf_counter()
+        for k in range(0, warm, C):  # the chunk's own program, compiled once
+            carry, _ = sim._run_chunk(carry, fields, inp, jnp.full(L, k, jnp.int32), robot, pl,
+                                      simcfg, C)
+        jax.block_until_ready(carry)
+        print(f"- {L} lanes: compile and {warm * simcfg.check_dt:.1f} s simulated in "
+              f"{time.perf_counter() - t0:.1f} s")
+        runs[L] = dict(inp=inp, fields=fields, carry=carry, ms=[])
+    for r in range(args.rounds):
+        for L in sizes:
+            s = runs[L]
+            k = jnp.full(L, warm + r * C, jnp.int32)
+            t0 = time.perf_counter()
+            s["carry"], _ = jax.block_until_ready(
+                sim._run_chunk(s["carry"], s["fields"], s["inp"], k, robot, pl, simcfg, C))
+            s["ms"].append((time.perf_counter() - t0) / C / L * 1e3)
+    dev = jax.devices()[0]
+    print(f"\n{dev.platform}: {dev.device_kind}, jax {jax.__version__}, commit "
+          f"{st.git_commit()}\n")
+    print("| lanes | ms per lane and check, by round | median |\n| --- | --- | --- |")
+    for L in sizes:
+        ms = runs[L]["ms"]
+        print(f"| {L} | {', '.join(f'{m:.3f}' for m in ms)} | {np.median(ms):.3f} |")
+
+
+if __name__ == "__main__":
+    main()
