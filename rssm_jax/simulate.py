@@ -635,12 +635,11 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
 
         def body(total, j):
             t = ((k + j) * c.supervisor_period) * c.plant.dt
-            req = supervisor.solve_request(s, t, c.supervisor, c.stop_time, c.safety)
             hum = human_capsules(c.human, t, i.phase)
-            clear = supervisor.restart_clear(s, q, nominal, hum, c.supervisor, c.stop_time,
-                                             c.safety)
+            req = supervisor.solve_request(s, t, q, nominal, hum, c.supervisor, c.stop_time,
+                                           c.safety)
             res = stoptime.transition_time(i.model, i.path, req.tr, req.ts_prev, c.stop_time,
-                                           active=req.active(clear))
+                                           active=req.active)
             return total + res.ts, None
 
         return jax.lax.scan(body, jnp.zeros(()), js)[0]

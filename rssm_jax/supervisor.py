@@ -175,31 +175,35 @@ def _rest_stop_time(ts_prev, cfg: stoptime.StopTimeConfig):
 @dataclasses.dataclass(frozen=True)
 class SolveRequest:
     """A check's stop-time problem at time t: ``law`` in force (``switched``: the pending
-    law took over), ``moving`` and ``waiting`` (STOPPED) bool (), t* = t + t_r (s) and the
-    timing there (``s_star``) and at t (``here``), the transition to solve ``tr`` (a stop
-    from t* while moving, the restart ramp from here when stopped) and ``ts_prev`` (s)."""
+    law took over), ``moving`` and ``waiting`` (STOPPED) bool (), ``clear`` () bool
+    (:func:`restart_clear`), t* = t + t_r (s) and the timing there (``s_star``) and at t
+    (``here``), the transition to solve ``tr`` (a stop from t* while moving, the restart
+    ramp from here when stopped) and ``ts_prev`` (s)."""
 
     law: Law
     switched: jax.Array
     moving: jax.Array
     waiting: jax.Array
+    clear: jax.Array
     t_star: jax.Array
     s_star: TimingState
     here: TimingState
     tr: stoptime.Transition
     ts_prev: jax.Array
 
-    def active(self, clear) -> jax.Array:
-        """Whether the lane needs the solve: a moving run, or a waiting one that is
-        ``clear`` (:func:`restart_clear`) to restart. STOPPING and DONE runs, and waiting
-        runs the human keeps stopped, use none: they keep no batched search looping."""
-        return self.moving | (self.waiting & clear)
+    @property
+    def active(self) -> jax.Array:
+        """Whether the lane needs the solve: a moving run, or a waiting one that is clear
+        to restart. STOPPING and DONE runs, and waiting runs the human keeps stopped, use
+        none: they keep no batched search looping."""
+        return self.moving | (self.waiting & self.clear)
 
 
-def solve_request(state: SupervisorState, t, scfg: SupervisorConfig,
-                  stcfg: stoptime.StopTimeConfig,
+def solve_request(state: SupervisorState, t, q, nominal, human: Capsule,
+                  scfg: SupervisorConfig, stcfg: stoptime.StopTimeConfig,
                   safety_cfg: safety.SafetyConfig) -> SolveRequest:
-    """The stop-time problem of :func:`check` at time t (s); one solve per run."""
+    """The stop-time problem of :func:`check` at time t (s), the robot at ``q`` (n,) and
+    the human capsules (H,) there; one solve per run."""
     # The law in force now; a switch still pending (t_r longer than a check) stays pending.
     switched = t >= state.switch_t - _T_EPS
     law = select(switched, state.next_law, state.law)
@@ -214,7 +218,9 @@ def solve_request(state: SupervisorState, t, scfg: SupervisorConfig,
     ramp_tr = stoptime.restart_transition(here.gamma, scfg.t_n, scfg.t_ramp, stcfg)
     tr = select(waiting, ramp_tr, stop_tr)
     ts_prev = jnp.where(waiting, stcfg.t_min, state.ts_prev)
-    return SolveRequest(law, switched, moving, waiting, t_star, s_star, here, tr, ts_prev)
+    clear = restart_clear(state, q, nominal, human, scfg, stcfg, safety_cfg)
+    return SolveRequest(law, switched, moving, waiting, clear, t_star, s_star, here, tr,
+                        ts_prev)
 
 
 def restart_clear(state: SupervisorState, q, nominal, human: Capsule, scfg: SupervisorConfig,
@@ -244,14 +250,12 @@ def check(
     model: the planning model of the stop-time solver (ParamBox: IA-RNEA, RobotModel:
     nominal); nominal: the RobotModel whose kinematics give the zones.
     """
-    req = solve_request(state, t, scfg, stcfg, safety_cfg)
+    req = solve_request(state, t, q, nominal, human, scfg, stcfg, safety_cfg)
     law, switched, moving, waiting = req.law, req.switched, req.moving, req.waiting
-    t_star, s_star, here = req.t_star, req.s_star, req.here
+    clear, t_star, s_star, here = req.clear, req.t_star, req.s_star, req.here
     state = dataclasses.replace(state, law=law)
     mode = state.mode
-    clear = restart_clear(state, q, nominal, human, scfg, stcfg, safety_cfg)
-    res = stoptime.transition_time(model, path, req.tr, req.ts_prev, stcfg,
-                                   active=req.active(clear))
+    res = stoptime.transition_time(model, path, req.tr, req.ts_prev, stcfg, active=req.active)
     T = jnp.where(res.feasible, res.ts, stcfg.t_wc)
     radii = safety.zone_radii(nominal, safety_cfg, q, qd, T, (path, s_star), human)
     dang = safety.danger(nominal, safety_cfg, q, radii, human)

@@ -95,10 +95,11 @@ def test_a_run_the_human_keeps_stopped_solves_no_ramp():
     q = joint_state(path, sv.law_timing(rest, t, scfg))[0]
     tool = np.asarray(tool_point(robot, q))
     near = HumanConfig(speed=0.0, origin=(float(tool[0]) + 0.2, float(tool[1])))
-    req = sv.solve_request(st, jnp.float64(t), scfg, STOP, safety)
     for human, clear in ((near, False), (FAR, True)):
         hum = human_capsules(human, t)
         assert bool(sv.restart_clear(st, q, robot, hum, scfg, STOP, safety)) is clear
-        assert bool(req.active(jnp.asarray(clear))) is clear  # the ramp is solved only if clear
+        req = sv.solve_request(st, jnp.float64(t), q, robot, hum, scfg, STOP, safety)
+        assert bool(req.clear) is clear
+        assert bool(req.active) is clear  # the ramp is solved only if clear
     out = _check(st, t, robot, box, path, human_capsules(near, t), scfg, safety)
     assert int(out.mode) == sv.STOPPED and int(out.next_law.kind) == sv.STOP_LAW
