@@ -1,12 +1,20 @@
-"""Test set-up: the CPU, float64, MJX's CPU XLA flags (``docs/design.md`` §9), small batches,
-and XLA's persistent compile cache as the CLI keeps it (``RSSM_JAX_CACHE``), from the first
-test on: a rerun compiles only the programs that changed."""
+"""Test set-up: the CPU, float64, MJX's CPU XLA flags (``docs/design.md`` §9), one host
+device, small batches, and XLA's persistent compile cache as the CLI keeps it
+(``RSSM_JAX_CACHE``), from the first test on: a rerun compiles only the programs that
+changed."""
 
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import rssm_jax  # noqa: E402
+from rssm_jax._xla import HOST_DEVICES  # noqa: E402
+
+# make test's workers already take a core each, and each host device compiles its own copy
+# of a study's chunk, so the tests (and the CLI runs they start) use one device unless
+# XLA_FLAGS names a count; the multi-device tests set theirs.
+if HOST_DEVICES not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {HOST_DEVICES}=1".strip()
 
 rssm_jax.configure_cpu()  # before jax is imported
 

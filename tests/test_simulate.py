@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from rssm_jax import simulate as sim
+from rssm_jax._xla import HOST_DEVICES
 from rssm_jax.geometry import tool_point
 from rssm_jax.human import HumanConfig
 from rssm_jax.robot import Uncertainty, panda, param_box, sample_params
@@ -156,9 +157,8 @@ SHARDED = textwrap.dedent(
 
 def test_sharded_reference_and_streamed_screened_batches_agree():
     env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
-    ).strip()
+    flags = [f for f in env.get("XLA_FLAGS", "").split() if HOST_DEVICES not in f]
+    env["XLA_FLAGS"] = " ".join([*flags, f"{HOST_DEVICES}=2"])
     env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__), env.get("PYTHONPATH", "")])
     out = subprocess.run(
         [sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True, timeout=900
