@@ -32,14 +32,15 @@ a vmapped batch runs each as long as its slowest lane):
    neighbour, so each grid point below t_wc is first screened by one sample near the
    peak deceleration (a positive sample proves it infeasible) and only the unscreened
    points are evaluated in full, lowest first; the screen, this search, the margins it
-   still needs and step 2's Newton are then one ``while_loop`` whose passes each
+   still needs and step 2 are then one ``while_loop`` whose passes each
    evaluate K samples (:func:`_solve_screened`);
-2. projected Newton on the sign-change brackets of the grid (the ``n_brackets`` whose
-   best possible objective is lowest): Newton steps on m = 0 in 1/T (where the dominant
-   inertial term ∝ 1/T is linear), the derivative from ``jax.jvp``, each step aimed
-   ``tol / 2`` past the root on the feasible side and projected into the bracket, with
-   bisection when a step leaves it; each bracket keeps its best feasible point, and
-   stops once converged (most lanes converge at the first step);
+2. Newton steps with the secant's slope (regula falsi) on the sign-change brackets of
+   the grid (the ``n_brackets`` whose best possible objective is lowest): on m = 0 in
+   1/T (where the dominant inertial term ∝ 1/T is linear), each point aimed ``tol / 2``
+   past the root of the chord through the bracket's ends on the feasible side (bisection
+   when that leaves the bracket) and replacing the end of its sign; each bracket keeps
+   its best feasible point, and stops once converged (most lanes converge at the first
+   step). The chord needs no derivative, so a pass evaluates K samples and nothing else;
 3. eq. 9 over all feasible candidates (refined bracket ends, feasible grid points,
    T_prev when feasible), the best returned;
 4. nothing feasible: t_wc with ``feasible=False``.
@@ -117,8 +118,8 @@ class StopTimeConfig:
 
     grid: log-spaced T on [t_min, t_wc] (s) for the global search.
     samples: K stop samples (``samples``) or sub-intervals (``continuous``).
-    newton_iters: margin evaluations (with derivative) per refined bracket.
-    tol: s; Newton aims tol / 2 past the root and stops once within tol of it.
+    newton_iters: margin evaluations per refined bracket (step 2).
+    tol: s; step 2 aims tol / 2 past the root and stops once within tol of it.
     w0, w1: weights of eq. 9. mode: "samples" or "continuous".
     method: the ``ia_rnea`` method for a ParamBox model.
     brackets: brackets refined; None picks 1 when w1 <= w0 (then eq. 9 increases with T
@@ -212,7 +213,7 @@ class StopTimeConfig:
 @dataclasses.dataclass(frozen=True)
 class StopTimeResult:
     """ts: () s; margin: () m(ts) (<= 0 when feasible); feasible: () bool;
-    iters: () int, Newton/bisection evaluations spent over the refined brackets."""
+    iters: () int, step 2's evaluations spent over the refined brackets."""
 
     ts: jax.Array
     margin: jax.Array
@@ -530,21 +531,6 @@ def _margin_jvp(cfg, primals, tangents):
     return jnp.max(pieces), _active_tangent(cfg, primals, tangents, jnp.argmax(pieces))
 
 
-def _value_and_slope(cfg, model, path, tr, T):
-    """(m(T) with outward rounding, dm/dT of its active piece) for Newton steps."""
-    pieces = _pieces(cfg, model, path, tr, T)
-    return jnp.max(pieces), _slope(cfg, model, path, tr, T, jnp.argmax(pieces))
-
-
-def _slope(cfg, model, path, tr, T, j):
-    """d piece_j / dT at T, without outward rounding: one piece's jvp, not K."""
-    with iv.outward_rounding(False):
-        _, dm = jax.jvp(
-            lambda t: _piece_at(cfg, model, path, tr, t, j), (T,), (jnp.ones_like(T),)
-        )
-    return dm
-
-
 def stop_margin(model, path: Path, state: TimingState, T, cfg: StopTimeConfig | None = None):
     """The stop margin m(T) (), dimensionless; m <= 0 means the stop of duration T (s) is
     torque-feasible and does not reverse along the path.
@@ -601,10 +587,12 @@ def stop_objective(T, ts_prev, cfg: StopTimeConfig):
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class _Newton:
-    """A bracket under refinement: t_inf (infeasible end), t_fea and m_fea (feasible end
-    and its margin), t (the next point to evaluate), done, n (evaluations spent)."""
+    """A bracket under refinement: t_inf and m_inf (infeasible end and its margin), t_fea
+    and m_fea (feasible end and its margin), t (the next point to evaluate), done, n
+    (evaluations spent)."""
 
     t_inf: jax.Array
+    m_inf: jax.Array
     t_fea: jax.Array
     m_fea: jax.Array
     t: jax.Array
@@ -623,40 +611,45 @@ def _propose(cfg, d, t_root, a, b):
     return jnp.where(_inside(t, a, b), t, 0.5 * (a + b))
 
 
-def _newton_start(cfg, t_inf, t_fea, m_inf, m_fea) -> _Newton:
-    """The bracket (t_inf infeasible, t_fea feasible, s) and its first point: the chord in
-    1/T through the ends (m is nearly linear in 1/T)."""
-    d = jnp.sign(t_fea - t_inf)
+def _chord_root(t_inf, t_fea, m_inf, m_fea):
+    """The root of the chord in 1/T through the bracket's ends (s; NaN when the chord has
+    none above 0): m is nearly linear in 1/T, its dominant inertial term ∝ 1/T."""
     xi, xf = 1.0 / t_inf, 1.0 / t_fea
-    x0 = xi + (xf - xi) * m_inf / (m_inf - m_fea)
-    t0 = _propose(cfg, d, 1.0 / x0, t_inf, t_fea)
-    return _Newton(t_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= cfg.tol,
+    x = xi + (xf - xi) * m_inf / (m_inf - m_fea)
+    return jnp.where(jnp.isfinite(x) & (x > 0), 1.0 / x, jnp.nan)
+
+
+def _newton_start(cfg, t_inf, t_fea, m_inf, m_fea) -> _Newton:
+    """The bracket (t_inf infeasible, t_fea feasible, s) and its first point, tol / 2 past
+    the chord's root."""
+    d = jnp.sign(t_fea - t_inf)
+    t0 = _propose(cfg, d, _chord_root(t_inf, t_fea, m_inf, m_fea), t_inf, t_fea)
+    return _Newton(t_inf, m_inf, t_fea, m_fea, t0, jnp.abs(t_fea - t_inf) <= cfg.tol,
                    jnp.zeros((), jnp.int32))
 
 
-def _newton_step(cfg, b: _Newton, m, dm) -> _Newton:
-    """One safeguarded Newton step on m = 0 in 1/T from b.t, whose margin (outward
-    rounded) is m and slope dm/dT is dm; a converged bracket is kept as it is."""
+def _newton_step(cfg, b: _Newton, m) -> _Newton:
+    """One safeguarded Newton step with the secant's slope on m = 0 in 1/T: b.t, whose
+    margin (outward rounded) is m, replaces the bracket's end of its sign, and the next
+    point lies tol / 2 past the new chord's root; a converged bracket is kept as it is."""
     tol, t = cfg.tol, b.t
     d = jnp.sign(b.t_fea - b.t_inf)
     feas = m <= 0.0
     t_inf = jnp.where(feas, b.t_inf, t)
+    m_inf = jnp.where(feas, b.m_inf, m)
     t_fea = jnp.where(feas, t, b.t_fea)
     m_fea = jnp.where(feas, m, b.m_fea)
-    # Newton on m(1/x) = 0: dm/dx = −T² dm/dT.
-    dx = dm * (-t * t)
-    x_new = 1.0 / t - m / dx
-    t_root = jnp.where((dx != 0) & (x_new > 0), 1.0 / x_new, jnp.nan)
+    t_root = _chord_root(t_inf, t_fea, m_inf, m_fea)
     t_next = _propose(cfg, d, t_root, t_inf, t_fea)
     conv = (jnp.abs(t_fea - t_inf) <= tol) | (
         feas & jnp.isfinite(t_root) & (d * (t - t_root) >= 0) & (d * (t - t_root) <= tol)
     )
-    new = _Newton(t_inf, t_fea, m_fea, t_next, conv, b.n + 1)
+    new = _Newton(t_inf, m_inf, t_fea, m_fea, t_next, conv, b.n + 1)
     return select(b.done, b, new)
 
 
 def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
-    """Safeguarded Newton on one bracket (t_inf infeasible, t_fea feasible ends, s).
+    """Step 2 on one bracket (t_inf infeasible, t_fea feasible ends, s).
 
     Returns the best feasible point found, its margin and the evaluations spent. Margins
     are outward rounded (so feasibility is as sound as the grid's); every proposal lies
@@ -664,7 +657,7 @@ def _refine(cfg, model, path, tr, t_inf, t_fea, m_inf, m_fea):
     """
 
     def body(b):
-        return _newton_step(cfg, b, *_value_and_slope(cfg, model, path, tr, b.t))
+        return _newton_step(cfg, b, _margin_impl(cfg, model, path, tr, b.t))
 
     # A while loop, not a fixed count: a converged bracket changes nothing, and a batch
     # stops as soon as all of its brackets have converged (most do in one step).
@@ -838,7 +831,7 @@ class _Search:
             m_last=inf,
             m_a=inf,
             m_prev=inf,
-            newton=_Newton(Tg[-1], Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
+            newton=_Newton(Tg[-1], inf, Tg[-1], inf, Tg[-1], jnp.ones((), bool), z),
         )
 
 
@@ -923,18 +916,18 @@ def _prev(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
     return _advance(cfg, plan, c, _PREV)
 
 
-def _newton(cfg: StopTimeConfig, plan: _Plan, c: _Search, m, dm) -> _Search:
-    """One Newton step (:func:`_newton_step`), m and dm the margin and slope at c.newton.t;
-    done once converged or out of evaluations."""
-    c = dataclasses.replace(c, it=c.it + 1, newton=_newton_step(cfg, c.newton, m, dm))
+def _newton(cfg: StopTimeConfig, plan: _Plan, c: _Search, m) -> _Search:
+    """One step (:func:`_newton_step`), m the margin at c.newton.t; done once converged or
+    out of evaluations."""
+    c = dataclasses.replace(c, it=c.it + 1, newton=_newton_step(cfg, c.newton, m))
     stay = ~c.newton.done & (c.newton.n < cfg.newton_iters)
     return select(stay, c, _advance(cfg, plan, c, _NEWTON))
 
 
 def _point(cfg: StopTimeConfig, plan: _Plan, c: _Search):
     """What the next pass evaluates: (xb, kb) (K,) its (T, sample) pairs and x () the T
-    whose reversal condition and slope it takes (the screen's pairs, else K samples
-    at the phase's point)."""
+    whose reversal condition it takes (the screen's pairs, else K samples at the
+    phase's point)."""
     G, K = cfg.grid, cfg.samples
     Tg = plan.grid
     a = jnp.maximum(c.j - 1, 0)
@@ -961,8 +954,8 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     w0 T_prev exceeds g_j's by (w0 − w1)(T_prev − g_j)), so its margin is needed only
     below g_j or when no grid point is feasible.
 
-    All of it is one ``while_loop`` whose every pass evaluates K (T, sample) ratios and
-    one piece's slope, one compiled copy of the torques for the whole solve, so a vmapped
+    All of it is one ``while_loop`` whose every pass evaluates K (T, sample) ratios, one
+    compiled copy of the torques for the whole solve, so a vmapped
     batch runs as many passes as its busiest lane needs (not the sum of each stage's
     slowest). Its phases, in order, each skipped where not needed:
 
@@ -974,7 +967,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
     * :func:`_neighbour`: g_(j-1) in full, unless the search tested it (or t_wc when none
       is feasible, the margin then reported);
     * :func:`_prev`: T_prev in full (when needed, above);
-    * :func:`_newton`: Newton on (g_(j-1), g_j], as :func:`_refine`.
+    * :func:`_newton`: step 2 on (g_(j-1), g_j], as :func:`_refine`.
 
     The result (ts, margin, feasible) is the reference path's; ``iters`` counts only the
     bracket refined here.
@@ -988,7 +981,6 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
                  (xb, kb))
         pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
         m = jnp.max(pieces)
-        dm = _slope(cfg, model, path, tr, x, jnp.argmax(pieces))
         # Every phase's update is cheap next to the pass's torques, which all share; a
         # vmapped batch would compute every branch of a switch anyway.
         updates = (
@@ -996,7 +988,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
             _search(cfg, plan, c, m),
             _neighbour(cfg, plan, c, m),
             _prev(cfg, plan, c, m),
-            _newton(cfg, plan, c, m, dm),
+            _newton(cfg, plan, c, m),
         )
         out = c  # _DONE
         for phase, new in zip((_SCREEN, _SEARCH, _NEIGHBOUR, _PREV, _NEWTON), updates, strict=True):

@@ -389,14 +389,14 @@ def test_newton_phase_converges_on_a_margin_linear_in_inverse_time():
     k = 0.01  # m(T) = k (1/T − 1/T*): the chord in 1/T lands on the root exactly
 
     def margin(t):
-        return k * (1.0 / t - 1.0 / t_star), -k / (t * t)
+        return k * (1.0 / t - 1.0 / t_star)
 
     c = _searching(plan, [True, True, True, True])
     c = dataclasses.replace(c, i=jnp.asarray(1))
-    c = st._search(PH, plan, c, margin(Tg[1])[0])
-    c = st._search(PH, plan, c, margin(Tg[2])[0])
+    c = st._search(PH, plan, c, margin(Tg[1]))
+    c = st._search(PH, plan, c, margin(Tg[2]))
     assert int(c.phase) == st._NEWTON
-    c = st._newton(PH, plan, c, *margin(c.newton.t))
+    c = st._newton(PH, plan, c, margin(c.newton.t))
     assert int(c.phase) == st._DONE and bool(c.newton.done) and int(c.newton.n) == 1
     assert t_star < float(c.newton.t_fea) <= t_star + PH.tol
     assert float(c.newton.m_fea) <= 0.0
@@ -408,10 +408,11 @@ def test_newton_phase_stops_after_its_evaluations():
     c = st._search(PH, plan, c, jnp.asarray(0.5))
     c = st._search(PH, plan, c, jnp.asarray(-0.5))
     t0 = c.newton.t
-    # An infeasible point whose Newton step leaves the bracket: it shrinks and bisects.
-    c = st._newton(PH, plan, c, jnp.asarray(0.3), jnp.asarray(-1.0))
+    # An infeasible point: the bracket shrinks to it, and the next point lies inside.
+    c = st._newton(PH, plan, c, jnp.asarray(0.3))
     assert int(c.phase) == st._NEWTON and float(c.newton.t_inf) == float(t0)
-    c = st._newton(PH, plan, c, jnp.asarray(0.3), jnp.asarray(-1.0))
+    assert float(t0) < float(c.newton.t) < float(plan.grid[1])
+    c = st._newton(PH, plan, c, jnp.asarray(0.3))
     assert int(c.newton.n) == PH.newton_iters and int(c.phase) == st._DONE
     np.testing.assert_array_equal(c.newton.t_fea, plan.grid[1])
 
