@@ -1,4 +1,4 @@
-"""Stop-time solver benchmark: our grid + projected Newton against SLSQP(10).
+"""Stop-time solver benchmark: our grid + secant-slope Newton steps against SLSQP(10).
 
 On the same random tasks and states (Panda, Sect. 4.1 uncertainty, payload in [0, 1] kg):
 
