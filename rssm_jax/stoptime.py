@@ -119,7 +119,8 @@ class StopTimeConfig:
     grid: log-spaced T on [t_min, t_wc] (s) for the global search.
     samples: K stop samples (``samples``) or sub-intervals (``continuous``).
     newton_iters: margin evaluations per refined bracket (step 2).
-    tol: s; step 2 aims tol / 2 past the root and stops once within tol of it.
+    tol: s; step 2 aims tol / 2 past the chord's root and stops once a feasible point is
+      within tol of the root of the chord through it (:func:`_newton_step`).
     w0, w1: weights of eq. 9. mode: "samples" or "continuous".
     method: the ``ia_rnea`` method for a ParamBox model.
     brackets: brackets refined; None picks 1 when w1 <= w0 (then eq. 9 increases with T
@@ -631,7 +632,12 @@ def _newton_start(cfg, t_inf, t_fea, m_inf, m_fea) -> _Newton:
 def _newton_step(cfg, b: _Newton, m) -> _Newton:
     """One safeguarded Newton step with the secant's slope on m = 0 in 1/T: b.t, whose
     margin (outward rounded) is m, replaces the bracket's end of its sign, and the next
-    point lies tol / 2 past the new chord's root; a converged bracket is kept as it is."""
+    point lies tol / 2 past the new chord's root; a converged bracket is kept as it is.
+
+    Converged: the bracket is within tol, or b.t is feasible and within tol of the chord's
+    root. Where m is convex in 1/T that root lies between the true root and b.t, so the
+    test can stop a little early: the point kept is feasible and at most tol plus the
+    chord's error past the root."""
     tol, t = cfg.tol, b.t
     d = jnp.sign(b.t_fea - b.t_inf)
     feas = m <= 0.0
