@@ -985,8 +985,7 @@ def _solve_screened(model, path, tr: Transition, ts_prev, cfg: StopTimeConfig, o
         xb, kb, x = _point(cfg, plan, c)
         r = _map(cfg, lambda xk: _ratio_at(cfg, model, path, tr, xk[0] * tr.scale, xk[1]),
                  (xb, kb))
-        pieces = jnp.concatenate([r - 1.0, _reversal(tr, x * tr.scale)[None]])
-        m = jnp.max(pieces)
+        m = jnp.maximum(jnp.max(r - 1.0), _reversal(tr, x * tr.scale))
         # Every phase's update is cheap next to the pass's torques, which all share; a
         # vmapped batch would compute every branch of a switch anyway.
         updates = (
