@@ -10,11 +10,13 @@ what it is built from:
 - bare ``mjx.step``: the same MJX model shared by every lane, zero command;
 - ``mjx.step`` with each run's true model fields (masses, inertias) but no controller;
 - the plant as built (per-run fields, computed-torque RNEA, smoothed friction);
+- the plant with MJX's passive forces and the Euler step's implicit damping on (both zero
+  here: no springs, damping zeroed);
 - the plant with MuJoCo's constraint solver on, i.e. the rows of the seven joint limits
   (never active here).
 
 Prints the compile time and the median (and min) per step over ``reps`` calls, the kinds
-interleaved, and the largest |Δq| between the plant with and without the solver.
+interleaved, and the largest |Δq| between the plant as built and each of the last two.
 """
 
 from __future__ import annotations
@@ -64,22 +66,24 @@ def main(argv=None):
     print(f"device: {dev.platform} {dev.device_kind}; jax {jax.__version__}; "
           f"mujoco {mujoco.__version__}")
     cfg = plant_mod.PlantConfig()
-    bit = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    off = mujoco.mjtDisableBit
+    passive = int(off.mjDSBL_EULERDAMP) | int(off.mjDSBL_SPRING) | int(off.mjDSBL_DAMPER)
     for lanes in (int(x) for x in args.lanes.split(",")):
         robot, inputs = sim.example_inputs(lanes)
         built = plant_mod.make_plant(robot, cfg)
-        m = built.model
-        solver_on = plant_mod.Plant(
-            m.replace(opt=m.opt.replace(disableflags=m.opt.disableflags & ~bit)),
-            built.links,
-            built.payload,
-        )
+
+        def without(bits, built=built):
+            m = built.model
+            opt = m.opt.replace(disableflags=m.opt.disableflags & ~bits)
+            return plant_mod.Plant(m.replace(opt=opt), built.links, built.payload)
+
         compiled, q_end, times = {}, {}, {}
         kinds = (
             ("bare mjx.step, one shared model", built, "bare"),
             ("mjx.step, per-run model fields", built, "fields"),
-            ("as built (no solver)", built, "plant"),
-            ("constraint solver on", solver_on, "plant"),
+            ("as built", built, "plant"),
+            ("passive forces and Euler damping on", without(passive), "plant"),
+            ("constraint solver on", without(int(off.mjDSBL_CONSTRAINT)), "plant"),
         )
         for name, pl, kind in kinds:
             fields = jax.vmap(lambda t, pl=pl: plant_mod.run_fields(pl, t))(inputs.true)
@@ -94,9 +98,10 @@ def main(argv=None):
                 t = time.perf_counter()
                 jax.block_until_ready(f(*a))
                 times[name].append(time.perf_counter() - t)
-        dq = np.max(np.abs(q_end["as built (no solver)"] - q_end["constraint solver on"]))
+        dq = [np.max(np.abs(q_end["as built"] - q_end[k])) for k in list(q_end)[-2:]]
         print(f"\n{lanes} lanes, {args.steps} steps, median (min) of {args.reps} calls; "
-              f"max |dq| between the two {dq:.1e} rad")
+              f"max |dq| from the plant as built: {dq[0]:.1e} rad with passive forces and "
+              f"Euler damping on, {dq[1]:.1e} rad with the constraint solver on")
         print("| plant | compile s | us per step | us per step, min |")
         print("| --- | --- | --- | --- |")
         for name, ts in times.items():

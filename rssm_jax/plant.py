@@ -16,7 +16,11 @@ the nominal one tracks to the integrator's error), saturated at ±τ_max.
 
 The plant has no joint-limit constraint: MuJoCo's constraint solver is disabled, as
 contacts are, because its rows of the seven limits are never active and cost time only
-(``benchmarks/plant.py``; figures in ``benchmarks/RESULTS.md``). A task's waypoints lie
+(``benchmarks/plant.py``; figures in ``benchmarks/RESULTS.md``). With the damping zeroed
+and no springs in the MJCF, MJX's passive forces and the Euler step's implicit damping
+are disabled too: both are zero here, and MJX would still compute them (the implicit
+damping a second factorisation of M per step), where MuJoCo C skips the damping when
+no dof has any. A task's waypoints lie
 inside the joint ranges, each segment between two is monotone (a quintic blend), and
 stops and restarts move along the path, so only tracking error could reach a limit;
 every run records how close it came (``RunMetrics.min_limit_margin``, rad, negative if
@@ -78,7 +82,10 @@ def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
     cfg = PlantConfig() if cfg is None else cfg
     m = mujoco.MjModel.from_xml_string(to_mjcf(nominal, timestep=cfg.dt))
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # see the module docstring
+    off = mujoco.mjtDisableBit
+    # Each computes nothing the plant has (module docstring).
+    m.opt.disableflags |= off.mjDSBL_CONSTRAINT | off.mjDSBL_EULERDAMP | off.mjDSBL_SPRING
+    m.opt.disableflags |= off.mjDSBL_DAMPER
     m.dof_damping[:] = 0.0  # friction is applied as qfrc_applied (module docstring)
     m.dof_frictionloss[:] = 0.0
     links = tuple(
