@@ -435,9 +435,6 @@ def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
         _cross(Vd, u), _cross(Wd, w), _cross(W, _cross(W, w)),
     )
     y_I = _each(lambda a, b: a - b, _lmat_T(Wd, u), _lmat_T(W, _cross(W, u)))
-    if split:
-        # The torque bound's kernels would otherwise each compute the entries again.
-        return jax.lax.optimization_barrier((y_m, y_h, y_I))
     return y_m, y_h, y_I
 
 
@@ -536,6 +533,15 @@ def _regressor_entries(robot: RobotModel, q, qd, qdd):
     return y_m, y_h, y_I, (y_m[last], *_at(y_h, last), *_at(y_I, last))
 
 
+def _link_sum(x, split: bool):
+    """Σ_j x[..., j] over the links j: left to right in the split form, where the sum of
+    slices keeps the bound one loop fusion that reads u and w, while a reduction's
+    kernels would each need the entries in memory."""
+    if not split:
+        return jnp.sum(x, -1)
+    return _rsum([x[..., j] for j in range(x.shape[-1])])
+
+
 def _regressor_tau(box: ParamBox, q, qd, qdd):
     """Σ_j m_j φ_ij(c_j) + Y_I,ij · I_c,j over the original (m, c, I_c) box.
 
@@ -593,13 +599,14 @@ def _regressor_tau(box: ParamBox, q, qd, qdd):
     )
     yp = _real_sum(_each(lambda y, p: y * p, y_last, up))
     p_c, p_r = box.payload_mass.mid, box.payload_mass.rad
-    mid = jnp.sum(mid_j * mask, -1) + p_c * yp
-    radius = jnp.sum(rad_j * mask, -1) + p_r * jnp.abs(yp)
+    split = isinstance(y_I, tuple)
+    mid = _link_sum(mid_j * mask, split) + p_c * yp
+    radius = _link_sum(rad_j * mask, split) + p_r * jnp.abs(yp)
     if iv.rounding_enabled():
         eps = jnp.finfo(mid.dtype).eps
         terms = n * 8 + 12  # float operations along the longest chain of each sum
         mag = (
-            jnp.sum((jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))) * mask, -1)
+            _link_sum((jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))) * mask, split)
             + jnp.abs(p_c * yp)
             + radius
         )
