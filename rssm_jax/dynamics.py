@@ -388,10 +388,10 @@ def _dot_rows(row, x):
     return iv.isum(iv.stack(prods, -1), axis=-1) if _any_interval(prods) else _rsum(prods)
 
 
-def _frames(robot: RobotModel, q, qd, qdd, split: bool):
-    """What the regressor's entries are built from, per link (n, ...): ω, ω̇, v̇ in the
-    links' own frames, R_jᵀ, z_j (the joint axes) and o_j (their origins) in the base
-    frame; per component (tuples of (n,) arrays) when ``split``, else stacked."""
+def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
+    """The regressor's entries Y[i, j] (not masked) as vectors: y_m (n, n), y_h (3,) and
+    y_I (6,), the coefficients of m, h = m c and I_O (Ixx, Ixy, Ixz, Iyy, Iyz, Izz);
+    ``split`` gives them as tuples of (n, n) arrays, else as (n, n, 3) and (n, n, 6)."""
     ws, wds, vds, (c, s) = kinematics(robot, q, qd, qdd)
     promote = _any_interval(c)
 
@@ -416,41 +416,29 @@ def _frames(robot: RobotModel, q, qd, qdd, split: bool):
         ws, wds, vds, z, ow = (_comps(x) for x in (ws, wds, vds, Rw[:, :, 2], ow))
     else:
         z = Rw[:, :, 2]
-    return ws, wds, vds, RwT, z, ow
-
-
-def _entries(RT, z, o_i, o_j, W, Wd, Vd, barrier: bool = False):
-    """Y_ij (not masked) as y_m, y_h (3,), y_I (6,) from the link j's R_jᵀ, o_j, ω, ω̇,
-    v̇ and the joint i's z_i, o_i, broadcast together; ``barrier`` keeps u and w in
-    memory."""
+    # Axis 0 of an entry is i (the torque's joint), axis 1 is j (the link).
+    RT = _at(RwT, (None,))
+    z, o_i, o_j = _at(z, (slice(None), None)), _at(ow, (slice(None), None)), _at(ow, (None,))
     u = _matvec(RT, z)  # R_jᵀ z_i
     w = _matvec(RT, _cross(z, _each(lambda a, b: a - b, o_j, o_i)))  # R_jᵀ (z_i × (o_j − o_i))
-    if barrier:
+    if split:
         # Each entry's kernel would otherwise compute u and w again.
         u, w = jax.lax.optimization_barrier((u, w))
     # Y_ij = u_ijᵀ A_n,j + w_ijᵀ A_f,j with the wrench maps of _wrench_maps written out
     # as cross products, so no (i, j, 10, 3) product is formed:
     #   m:   w·v̇,   h: v̇ × u + Kᵀ w = v̇ × u − ω̇ × w + ω × (ω × w),
     #   I_O: L(ω̇)ᵀ u − L(ω)ᵀ (ω × u).
+    W, Wd, Vd = (_at(x, (None,)) for x in (ws, wds, vds))
     y_m = _dot(w, Vd)
     y_h = _each(
         lambda a, b, e: a - b + e,
         _cross(Vd, u), _cross(Wd, w), _cross(W, _cross(W, w)),
     )
     y_I = _each(lambda a, b: a - b, _lmat_T(Wd, u), _lmat_T(W, _cross(W, u)))
+    if split:
+        # The torque bound's kernels would otherwise each compute the entries again.
+        return jax.lax.optimization_barrier((y_m, y_h, y_I))
     return y_m, y_h, y_I
-
-
-def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
-    """The regressor's entries Y[i, j] (not masked) as vectors: y_m (n, n), y_h (3,) and
-    y_I (6,), the coefficients of m, h = m c and I_O (Ixx, Ixy, Ixz, Iyy, Iyz, Izz);
-    ``split`` gives them as tuples of (n, n) arrays, else as (n, n, 3) and (n, n, 6)."""
-    ws, wds, vds, RwT, z, ow = _frames(robot, q, qd, qdd, split)
-    # Axis 0 of an entry is i (the torque's joint), axis 1 is j (the link).
-    link = lambda x: _at(x, (None,))
-    joint = lambda x: _at(x, (slice(None), None))
-    return _entries(link(RwT), joint(z), joint(ow), link(ow), link(ws), link(wds),
-                    link(vds), barrier=split)
 
 
 def regressor(robot: RobotModel, q, qd, qdd):
@@ -548,10 +536,23 @@ def _regressor_entries(robot: RobotModel, q, qd, qdd):
     return y_m, y_h, y_I, (y_m[last], *_at(y_h, last), *_at(y_I, last))
 
 
-def _phi(Y0, b, y_I, c0, r):
-    """φ(c0) and its radius over the CoM box c0 ± r, per entry (:func:`_regressor_tau`),
-    widened by its rounding when rounding is on."""
+def _regressor_tau(box: ParamBox, q, qd, qdd):
+    """Σ_j m_j φ_ij(c_j) + Y_I,ij · I_c,j over the original (m, c, I_c) box.
+
+    With π_j = m_j (1, c_j, P(c_j)) + (0, 0, I_c,j), the torque is, per link, the product
+    of the mass with a quadratic φ_ij of the CoM plus a linear term in the inertia about
+    the CoM; links, masses, CoMs and inertias are independent, so the hull is the sum of
+    per-term ranges. φ over the CoM box is enclosed by its centred form
+    φ(c0) ± (|∇φ(c0)|·r + |Q| : r rᵀ), exact to O(r²) (r is 2.5 % of the CoM here).
+    This is tighter than Y π_mid ± |Y| π_rad over the π-box, which forgets that m, m c
+    and I_O share m and c.
+    """
+    robot = box.nominal
+    n = robot.n
+    Y0, b, y_I, y_last = _regressor_entries(robot, q, qd, qdd)
     Q = _unit_pi_quadratic(y_I)
+    vec = _comps if isinstance(y_I, tuple) else (lambda x: x)
+    c0, r = vec(box.com.mid), vec(box.com.rad)  # (n, 3) per link j, along the last axis
     Qc0 = _matvec(Q, c0)
     phi0 = Y0 + _dot(b, c0) + _dot(Qc0, c0)
     grad = _each(lambda x, y: x + 2.0 * y, b, Qc0)
@@ -567,110 +568,43 @@ def _phi(Y0, b, y_I, c0, r):
         )
         # φ(c0) and the radius are float sums of ~20 terms when Y is real.
         rad = rad * (1 + 16 * eps) + 32 * eps * mag + jnp.finfo(rad.dtype).tiny
-    return phi0, rad
-
-
-def _link_terms(phi0, rad, y_I, Ivec, mass):
-    """Per entry of real Y: the centre and radius of m φ + Y_I · I_c over the link's
-    mass and inertia intervals, and |m_c φ0| + Σ |Y_I I_c| (the magnitude the rounding
-    bound needs). m φ ∈ m_c φ0 ± (|m_c| ρ + m_r (|φ0| + ρ)) for m = m_c ± m_r."""
-    m_c, m_r = mass.mid, mass.rad
-    I_c, I_r = _each(lambda x: x.mid, Ivec), _each(lambda x: x.rad, Ivec)
-    YI_c = _each(lambda y, i: y * i, y_I, I_c)
-    mid = m_c * phi0 + _real_sum(YI_c)
-    rad = (
-        jnp.abs(m_c) * rad
-        + m_r * (jnp.abs(phi0) + rad)
-        + _real_sum(_each(lambda y, i: jnp.abs(y) * i, y_I, I_r))
-    )
-    return mid, rad, jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))
-
-
-def _real_bound(box: ParamBox, mid, radius, mag, yp) -> Interval:
-    """The torque interval (n,) from the links' sums (per joint) of :func:`_link_terms`
-    and the payload's Y[:, n − 1] · π(unit mass) ``yp``: the whole sum in centre-radius
-    form in plain floats, widened once at the end by an a-priori bound on its rounding
-    (no per-operation nextafter)."""
-    n = box.nominal.n
-    p_c, p_r = box.payload_mass.mid, box.payload_mass.rad
-    mid = mid + p_c * yp
-    radius = radius + p_r * jnp.abs(yp)
-    if iv.rounding_enabled():
-        eps = jnp.finfo(mid.dtype).eps
-        terms = n * 8 + 12  # float operations along the longest chain of each sum
-        mag = mag + jnp.abs(p_c * yp) + radius
-        radius = radius + terms * eps * mag + n * jnp.finfo(mid.dtype).tiny
-    return Interval(iv.round_down(mid - radius), iv.round_up(mid + radius))
-
-
-def _inertia_vec(box: ParamBox, like):
-    """The links' I_c intervals (n,) as the 6-vector (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) of
-    the form of ``like``."""
     I = box.inertia
-    return _pack([I[:, 0, 0], I[:, 0, 1], I[:, 0, 2], I[:, 1, 1], I[:, 1, 2], I[:, 2, 2]], like)
-
-
-def _unit_payload(box: ParamBox):
-    """π (10,) of a unit payload mass at the box's payload CoM and gyration."""
-    return payload_pi(box.nominal, jnp.asarray(1.0), box.payload_com, box.payload_gyration)
-
-
-def _regressor_tau(box: ParamBox, q, qd, qdd):
-    """Σ_j m_j φ_ij(c_j) + Y_I,ij · I_c,j over the original (m, c, I_c) box.
-
-    With π_j = m_j (1, c_j, P(c_j)) + (0, 0, I_c,j), the torque is, per link, the product
-    of the mass with a quadratic φ_ij of the CoM plus a linear term in the inertia about
-    the CoM; links, masses, CoMs and inertias are independent, so the hull is the sum of
-    per-term ranges. φ over the CoM box is enclosed by its centred form
-    φ(c0) ± (|∇φ(c0)|·r + |Q| : r rᵀ), exact to O(r²) (r is 2.5 % of the CoM here).
-    This is tighter than Y π_mid ± |Y| π_rad over the π-box, which forgets that m, m c
-    and I_O share m and c.
-    """
-    if split_vectors() and not _any_interval(q, qd, qdd):
-        return _regressor_tau_links(box, q, qd, qdd)
-    robot = box.nominal
-    n = robot.n
-    Y0, b, y_I, y_last = _regressor_entries(robot, q, qd, qdd)
-    vec = _comps if isinstance(y_I, tuple) else (lambda x: x)
-    c0, r = vec(box.com.mid), vec(box.com.rad)  # (n, 3) per link j, along the last axis
-    phi0, rad = _phi(Y0, b, y_I, c0, r)
-    Ivec = _inertia_vec(box, y_I)
+    Ivec = _pack([I[:, 0, 0], I[:, 0, 1], I[:, 0, 2], I[:, 1, 1], I[:, 1, 2], I[:, 2, 2]], y_I)
     mask = (jnp.arange(n)[:, None] <= jnp.arange(n)[None, :]).astype(float)
-    up = vec(_unit_payload(box))
+    unit_payload = payload_pi(robot, jnp.asarray(1.0), box.payload_com, box.payload_gyration)
+    up = vec(unit_payload)
     if isinstance(phi0, Interval):
         phi = Interval(iv.round_down(phi0.lo - rad), iv.round_up(phi0.hi + rad))
         mass_term = box.mass[None, :] * phi  # (i, j)
         inertia_term = _dot(y_I, Ivec)  # (i, j)
         tau = iv.isum((mass_term + inertia_term) * mask, axis=-1)
         return tau + box.payload_mass * _dot(y_last, up)
-    mid_j, rad_j, mag_j = _link_terms(phi0, rad, y_I, Ivec, box.mass[None, :])
+    # Real Y (point states): the whole sum in centre-radius form in plain floats, widened
+    # once at the end by an a-priori bound on its rounding (no per-operation nextafter).
+    # m φ ∈ m_c φ0 ± (|m_c| ρ + m_r (|φ0| + ρ)) for m = m_c ± m_r, φ = φ0 ± ρ.
+    m_c, m_r = box.mass.mid[None, :], box.mass.rad[None, :]
+    I_c, I_r = _each(lambda x: x.mid, Ivec), _each(lambda x: x.rad, Ivec)
+    YI_c = _each(lambda y, i: y * i, y_I, I_c)
+    mid_j = m_c * phi0 + _real_sum(YI_c)
+    rad_j = (
+        jnp.abs(m_c) * rad
+        + m_r * (jnp.abs(phi0) + rad)
+        + _real_sum(_each(lambda y, i: jnp.abs(y) * i, y_I, I_r))
+    )
     yp = _real_sum(_each(lambda y, p: y * p, y_last, up))
-    return _real_bound(box, jnp.sum(mid_j * mask, -1), jnp.sum(rad_j * mask, -1),
-                       jnp.sum(mag_j * mask, -1), yp)
-
-
-def _regressor_tau_links(box: ParamBox, q, qd, qdd):
-    """:func:`_regressor_tau` of point states per component, one link at a time: every
-    term is a vector over the joints i and the sum over the links j is written out, so
-    that XLA:GPU computes the entries and the bound in one kernel from the frames, where
-    a reduction over (i, j) arrays had the entries written to memory and read back."""
-    robot = box.nominal
-    n = robot.n
-    ws, wds, vds, RwT, z, ow = _frames(robot, q, qd, qdd, True)
-    c0, r = _comps(box.com.mid), _comps(box.com.rad)
-    Ivec = _inertia_vec(box, ())
-    mids, rads, mags = [], [], []
-    for j in range(n):
-        at = lambda x, j=j: _at(x, (j,))
-        y_m, y_h, y_I = _entries(at(RwT), z, ow, at(ow), at(ws), at(wds), at(vds))
-        phi0, rad = _phi(y_m, y_h, y_I, at(c0), at(r))
-        terms = _link_terms(phi0, rad, y_I, at(Ivec), box.mass[j])
-        mask = (jnp.arange(n) <= j).astype(float)  # Y_ij = 0 for i > j
-        for acc, t in zip((mids, rads, mags), terms, strict=True):
-            acc.append(t * mask)
-    # The payload rides on the last link: its entries are the loop's last.
-    yp = _real_sum(_each(lambda y, p: y * p, (y_m, *y_h, *y_I), _comps(_unit_payload(box))))
-    return _real_bound(box, _rsum(mids), _rsum(rads), _rsum(mags), yp)
+    p_c, p_r = box.payload_mass.mid, box.payload_mass.rad
+    mid = jnp.sum(mid_j * mask, -1) + p_c * yp
+    radius = jnp.sum(rad_j * mask, -1) + p_r * jnp.abs(yp)
+    if iv.rounding_enabled():
+        eps = jnp.finfo(mid.dtype).eps
+        terms = n * 8 + 12  # float operations along the longest chain of each sum
+        mag = (
+            jnp.sum((jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))) * mask, -1)
+            + jnp.abs(p_c * yp)
+            + radius
+        )
+        radius = radius + terms * eps * mag + n * jnp.finfo(mid.dtype).tiny
+    return Interval(iv.round_down(mid - radius), iv.round_up(mid + radius))
 
 
 def ia_rnea(box: ParamBox, q, qd, qdd, method: str = "regressor") -> Interval:
