@@ -17,7 +17,6 @@ import argparse
 import logging
 import os
 import sys
-import threading
 import time
 
 from rssm_jax._xla import use_compile_cache
@@ -112,8 +111,6 @@ def main(argv=None) -> int:
     # XLA's persistent cache lets a rerun of a config skip the chunk's compile;
     # RSSM_JAX_CACHE="" turns it off.
     use_compile_cache()
-    # The backends start (seconds on a GPU) while the study's modules import.
-    threading.Thread(target=_start_backends, daemon=True).start()
     devices = None
     if getattr(args, "device", None) is not None:
         try:
@@ -160,17 +157,6 @@ def main(argv=None) -> int:
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
-
-
-def _start_backends() -> None:
-    """jax's backends, initialised; a failure is left for the caller's first use of them
-    to report."""
-    import jax
-
-    try:
-        jax.devices()
-    except RuntimeError:
-        pass
 
 
 def _env_int(name: str):
