@@ -16,15 +16,16 @@ the nominal one tracks to the integrator's error), saturated at ±τ_max.
 
 The plant has no joint-limit constraint: MuJoCo's constraint solver is disabled, as
 contacts are, because its rows of the seven limits are never active and cost time only
-(``benchmarks/plant.py``; figures in ``benchmarks/RESULTS.md``). With the damping zeroed
-and no springs in the MJCF, MJX's passive forces and the Euler step's implicit damping
-are disabled too: both are zero here, and MJX would still compute them (the implicit
-damping a second factorisation of M per step), where MuJoCo C skips the damping when
-no dof has any. A task's waypoints lie
+(``benchmarks/plant.py``; figures in ``benchmarks/RESULTS.md``). A task's waypoints lie
 inside the joint ranges, each segment between two is monotone (a quintic blend), and
 stops and restarts move along the path, so only tracking error could reach a limit;
 every run records how close it came (``RunMetrics.min_limit_margin``, rad, negative if
 it left its range).
+
+MJX's passive forces and the Euler step's implicit damping are disabled as well: with
+the damping zeroed and no springs in the MJCF both are zero, but MJX would compute them
+anyway, the implicit damping as a second factorisation of M in every step (MuJoCo C
+skips it when no dof has damping).
 """
 
 from __future__ import annotations
