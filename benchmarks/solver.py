@@ -4,7 +4,9 @@ same batch of states, with their parity; and ia_rnea's throughput against its fl
 
 The batch mimics a study's lanes: random Panda tasks (Sect. 4.1 box, payload in [0, 1]
 kg), three in four lanes a stop from a state on the nominal law or mid-restart, one in
-four a restart ramp from rest.
+four a restart ramp from rest, each lane planning on its own box, the lanes cycling
+through Table 1's payload bounds (one box per lane, as in a study: XLA compiles a box
+shared by every lane into another program).
 
     python benchmarks/solver.py --lanes 35            # the 2-core CPU
     python benchmarks/solver.py --lanes 700 --unroll off   # a GPU (table1's batch is 700)
@@ -60,6 +62,17 @@ def lanes_batch(robot, box, L, n_tasks, seed, cfg):
     return paths, tr, ts_prev
 
 
+# Table 1's payload bounds (kg), which a study's lanes cycle through.
+BOUNDS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
+
+
+def lane_boxes(robot, L):
+    """(L,) ParamBoxes: lane l plans on payload mass [0, BOUNDS[l % 7]] kg."""
+    boxes = [param_box(robot, Uncertainty(payload_mass=(0.0, b))) for b in BOUNDS]
+    pick = np.arange(L) % len(BOUNDS)
+    return jax.tree.map(lambda *x: jnp.stack(x)[pick], *boxes)
+
+
 def timed(f, *a, reps=5):
     t0 = time.perf_counter()
     out = jax.block_until_ready(f(*a))
@@ -106,9 +119,9 @@ def main(argv=None):
         for P in (int(x) for x in args.screens.split(",")):
             cfg = stoptime.StopTimeConfig(screen=P)
             paths, tr, tp = lanes_batch(robot, box, L, args.tasks, args.seed, cfg)
-            f = jax.jit(jax.vmap(lambda p, s, t, cfg=cfg: stoptime.transition_time(
-                box, p, s, t, cfg)))
-            res, first, steady = timed(f, paths, tr, tp)
+            f = jax.jit(jax.vmap(lambda b, p, s, t, cfg=cfg: stoptime.transition_time(
+                b, p, s, t, cfg)))
+            res, first, steady = timed(f, lane_boxes(robot, L), paths, tr, tp)
             res = jax.tree.map(np.asarray, res)
             if ref is None:
                 ref = res
