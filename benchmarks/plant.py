@@ -66,8 +66,6 @@ def main(argv=None):
     print(f"device: {dev.platform} {dev.device_kind}; jax {jax.__version__}; "
           f"mujoco {mujoco.__version__}")
     cfg = plant_mod.PlantConfig()
-    off = mujoco.mjtDisableBit
-    passive = int(off.mjDSBL_EULERDAMP) | int(off.mjDSBL_SPRING) | int(off.mjDSBL_DAMPER)
     for lanes in (int(x) for x in args.lanes.split(",")):
         robot, inputs = sim.example_inputs(lanes)
         built = plant_mod.make_plant(robot, cfg)
@@ -82,8 +80,8 @@ def main(argv=None):
             ("bare mjx.step, one shared model", built, "bare"),
             ("mjx.step, per-run model fields", built, "fields"),
             ("as built", built, "plant"),
-            ("passive forces and Euler damping on", without(passive), "plant"),
-            ("constraint solver on", without(int(off.mjDSBL_CONSTRAINT)), "plant"),
+            ("passive forces and Euler damping on", without(plant_mod.NO_PASSIVE), "plant"),
+            ("constraint solver on", without(plant_mod.NO_CONSTRAINT), "plant"),
         )
         for name, pl, kind in kinds:
             fields = jax.vmap(lambda t, pl=pl: plant_mod.run_fields(pl, t))(inputs.true)
@@ -98,7 +96,8 @@ def main(argv=None):
                 t = time.perf_counter()
                 jax.block_until_ready(f(*a))
                 times[name].append(time.perf_counter() - t)
-        dq = [np.max(np.abs(q_end["as built"] - q_end[k])) for k in list(q_end)[-2:]]
+        dq = [np.max(np.abs(q_end["as built"] - q_end[k]))
+              for k in ("passive forces and Euler damping on", "constraint solver on")]
         print(f"\n{lanes} lanes, {args.steps} steps, median (min) of {args.reps} calls; "
               f"max |dq| from the plant as built: {dq[0]:.1e} rad with passive forces and "
               f"Euler damping on, {dq[1]:.1e} rad with the constraint solver on")

@@ -35,6 +35,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rssm_jax import dynamics, stoptime  # noqa: E402
+from rssm_jax.config import load_config  # noqa: E402
 from rssm_jax.dynamics import ia_rnea  # noqa: E402
 from rssm_jax.robot import Uncertainty, panda, param_box  # noqa: E402
 from rssm_jax.study import git_commit  # noqa: E402
@@ -62,14 +63,16 @@ def lanes_batch(robot, box, L, n_tasks, seed, cfg):
     return paths, tr, ts_prev
 
 
-# Table 1's payload bounds (kg), which a study's lanes cycle through.
-BOUNDS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
+TABLE1 = os.path.join(os.path.dirname(__file__), "..", "configs", "table1.toml")
 
 
 def lane_boxes(robot, L):
-    """(L,) ParamBoxes: lane l plans on payload mass [0, BOUNDS[l % 7]] kg."""
-    boxes = [param_box(robot, Uncertainty(payload_mass=(0.0, b))) for b in BOUNDS]
-    pick = np.arange(L) % len(BOUNDS)
+    """(L,) ParamBoxes: lane l plans on the box of Table 1's payload bound l % 7, as
+    ``configs/table1.toml`` defines it."""
+    cfg = load_config(TABLE1)
+    bounds = cfg["study"]["payload_bounds"]
+    boxes = [param_box(robot, cfg.uncertainty(b)) for b in bounds]
+    pick = np.arange(L) % len(bounds)
     return jax.tree.map(lambda *x: jnp.stack(x)[pick], *boxes)
 
 

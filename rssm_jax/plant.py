@@ -45,6 +45,12 @@ from rssm_jax.robot import RobotModel
 __all__ = ["PlantConfig", "Plant", "make_plant", "run_fields", "control", "step"]
 
 
+# The MuJoCo stages the plant disables, each computing nothing it has (module docstring).
+NO_CONSTRAINT = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+NO_PASSIVE = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP | mujoco.mjtDisableBit.mjDSBL_SPRING
+                 | mujoco.mjtDisableBit.mjDSBL_DAMPER)
+
+
 @dataclasses.dataclass(frozen=True)
 class PlantConfig:
     """dt (s) of MJX's Euler step; kp (1/s²), kd (1/s) of the computed-torque loop;
@@ -83,10 +89,7 @@ def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
     cfg = PlantConfig() if cfg is None else cfg
     m = mujoco.MjModel.from_xml_string(to_mjcf(nominal, timestep=cfg.dt))
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    off = mujoco.mjtDisableBit
-    # Each computes nothing the plant has (module docstring).
-    m.opt.disableflags |= off.mjDSBL_CONSTRAINT | off.mjDSBL_EULERDAMP | off.mjDSBL_SPRING
-    m.opt.disableflags |= off.mjDSBL_DAMPER
+    m.opt.disableflags |= NO_CONSTRAINT | NO_PASSIVE
     m.dof_damping[:] = 0.0  # friction is applied as qfrc_applied (module docstring)
     m.dof_frictionloss[:] = 0.0
     links = tuple(
