@@ -13,11 +13,11 @@ after it); the host looks at the runs only at a chunk's end. A run ends when DON
 Every leaf of :class:`RunInputs` has a leading run axis. The runs stream through a batch
 of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
 :func:`default_slots`): a finished run's lane takes the next run at a chunk's end. Each
-device streams its share in a thread of its own (one device: the calling thread), so
-the same code runs on all local GPUs or, on a CPU, on the one host device per core that
-:func:`rssm_jax.configure_cpu` asks for
-(``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it). A recorded
-simulation is one batch ``NamedSharding``-ed over the devices.
+device streams queued runs in a thread of its own (one device: the calling thread), so
+the same code runs on all local GPUs or, on a CPU, in one thread per host device
+(one per core, as :func:`rssm_jax.configure_cpu` asks for;
+``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it), all on the first
+device. A recorded simulation is one batch ``NamedSharding``-ed over the devices.
 """
 
 from __future__ import annotations
@@ -350,11 +350,13 @@ def simulate(
     them when recording). With fewer slots than runs the runs stream through them: a run
     that is done (or at the horizon) at a chunk's end hands its slot to the next run,
     which starts its own clock at 0, so no slot keeps simulating a finished run while
-    others wait. Each device then streams its own share of the slots and of the runs
-    (every D-th), in a thread of its own, so that no device waits at a chunk's end
-    for another (on 2 CPU devices in one batch, 1.5 of 2 cores were busy). A run's
-    metrics are the same in any slot (lanes are independent, stop accumulating when
-    done, and every stream compiles the same batch size).
+    others wait. The slots are split into one stream per device, each in a thread of its
+    own that gives a free slot the next run not yet started, so that no device waits
+    at a chunk's end for another (on 2 CPU devices in one batch, 1.5 of 2 cores were
+    busy). On a CPU the streams share the first device, which runs their programs at
+    once, so that the chunk compiles once. A run's metrics are the same in any slot
+    (lanes are independent, stop accumulating when done, and every stream compiles the
+    same batch size).
 
     progress(t_sim, n_done, n_runs) is called as the simulated clock advances (t_sim:
     the furthest stream's clock, s); on_done(runs, metrics) with the runs (int array)
@@ -373,10 +375,10 @@ def simulate(
     if abs(t_n - cfg.supervisor.t_n) > 1e-9:
         raise ValueError(f"supervisor.t_n = {cfg.supervisor.t_n} s but the tasks last {t_n} s")
     recording, groups, per = _layout(R, cfg, devices, slots)
-    state = _Queue(R, len(groups))
+    state = _Queue(R)
 
     def stream(i):
-        return _stream(host, nominal, cfg, groups[i], per, state, i, progress, on_done,
+        return _stream(host, nominal, cfg, groups[i], per, state, progress, on_done,
                        recording)
 
     if len(groups) == 1:
@@ -407,7 +409,14 @@ def _layout(R: int, cfg: SimConfig, devices, slots):
     # No more devices than slots: a device of padding only would simulate nothing.
     devices = list(jax.local_devices() if devices is None else devices)[:S]
     D = len(devices)
-    groups = [devices] if recording else [[d] for d in devices]
+    if recording:
+        groups = [devices]
+    elif devices[0].platform == "cpu":
+        # XLA:CPU runs the programs of several threads on one device at once, so the
+        # streams share the first device and the one chunk compiled for it.
+        groups = [devices[:1]] * D
+    else:
+        groups = [[d] for d in devices]
     return recording, groups, math.ceil(S / D) * D // len(groups)
 
 
@@ -444,10 +453,23 @@ def _init_lanes(pl, nominal, inputs, cfg: SimConfig):
     return jax.vmap(functools.partial(_init, pl, nominal, cfg))(inputs)
 
 
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _refill(pl, nominal, cfg: SimConfig, fields, carry, inp, new_inp, fresh, idle):
+    """Slots with ``fresh`` (bool (S,)) start new_inp's runs from rest; ``idle`` slots
+    are parked DONE (they keep no search looping)."""
+    f2, c2 = jax.vmap(functools.partial(_init, pl, nominal, cfg))(new_inp)
+    pick = lambda a, b: jax.vmap(jnp.where)(fresh, a, b)
+    fields, carry, inp = jax.tree.map(pick, (f2, c2, new_inp), (fields, carry, inp))
+    sup = carry[1]
+    sup = dataclasses.replace(sup, mode=jnp.where(idle, supervisor.DONE, sup.mode))
+    return fields, (carry[0], sup, carry[2]), inp
+
+
 def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = None,
                    devices=None, slots: int | None = None) -> concurrent.futures.Future:
     """Compiles the programs :func:`simulate` runs for the same arguments (the chunk,
-    the first carry, the lane metrics), without simulating anything.
+    the first carry, the lane metrics and, where slots take new runs or are parked, the
+    refill), without simulating anything.
 
     inputs: RunInputs (R,) whose leaves may be abstract (``jax.ShapeDtypeStruct``, e.g.
     from ``jax.eval_shape``): only shapes and dtypes are used. The programs are traced
@@ -468,16 +490,21 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
         k0 = spec((per,), jnp.int32)
-        return [
+        lowered = [
             _run_chunk.lower((data, sup, acc), fields, inp, k0, nom, pl, cfg,
                              cfg.checks_per_chunk),
             _init_lanes.lower(pl, nom, inp, cfg),
             _lane_metrics.lower(sup, acc),
         ]
+        if per * len(groups) != R:  # slots to refill or to park
+            mask = spec((per,), jnp.bool_)
+            lowered.append(_refill.lower(pl, nom, cfg, fields, (data, sup, acc), inp, inp,
+                                         mask, mask))
+        return lowered
 
     # Tracing is Python, which a thread drawing inputs beside it would slow; XLA's
     # compiles release the GIL and run at once.
-    lowered = [low for g in groups for low in one(g)]
+    lowered = [low for g in dict.fromkeys(map(tuple, groups)) for low in one(list(g))]
     pool = concurrent.futures.ThreadPoolExecutor(len(lowered) + 1)
     compiles = [pool.submit(low.compile) for low in lowered]
 
@@ -491,45 +518,34 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
 
 
 class _Queue:
-    """The runs each stream still has to start (stream i of n: runs i, i + n, ...; a
-    fixed share, so that which slot simulates a run does not depend on the threads'
-    timing) and the metrics of those done."""
+    """The runs still to start, in order, each taken by the first stream with a free
+    slot (so that no stream idles while another has runs queued; a run's metrics are the
+    same in any slot), and the metrics of those done."""
 
-    def __init__(self, R, n):
+    def __init__(self, R):
         self.R, self.results = R, [None] * R
-        self.todo = [list(range(i, R, n))[::-1] for i in range(n)]
+        self.todo = list(range(R))[::-1]
         self.clock = 0.0
         self.lock = threading.Lock()
 
-    def take(self, i):
-        """Stream i's next run to start, or -1 when it has none left."""
-        return self.todo[i].pop() if self.todo[i] else -1
+    def take(self):
+        """The next run to start, or -1 when none is left."""
+        with self.lock:
+            return self.todo.pop() if self.todo else -1
 
     @property
     def n_done(self):
         return sum(r is not None for r in self.results)
 
 
-def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, recording):
-    """Streams the runs of stream i of ``q`` through S slots sharded over ``devices``
-    until none is left; returns the per-chunk records when ``recording``."""
+def _stream(host, nominal, cfg, devices, S, q: _Queue, progress, on_done, recording):
+    """Streams runs of ``q`` through S slots sharded over ``devices`` until none is left;
+    returns the per-chunk records when ``recording``."""
     R = q.R
     batched, replicated = _shardings(devices)
     pl, nominal = _stream_constants(nominal, cfg, replicated)
-    init = functools.partial(_init, pl, nominal, cfg)
     checks_per_chunk = cfg.checks_per_chunk
     n_checks = math.ceil(cfg.horizon_s / cfg.check_dt)
-
-    @jax.jit
-    def refill(fields, carry, inp, new_inp, fresh, idle):
-        """Slots with ``fresh`` start new_inp's runs from rest; ``idle`` slots are parked
-        DONE (they keep no search looping)."""
-        f2, c2 = jax.vmap(init)(new_inp)
-        pick = lambda a, b: jax.vmap(jnp.where)(fresh, a, b)
-        fields, carry, inp = jax.tree.map(pick, (f2, c2, new_inp), (fields, carry, inp))
-        sup = carry[1]
-        sup = dataclasses.replace(sup, mode=jnp.where(idle, supervisor.DONE, sup.mode))
-        return fields, (carry[0], sup, carry[2]), inp
 
     def lanes(run_of_slot):
         """The inputs of each slot's run (idle slots repeat run 0), gathered on the host
@@ -537,18 +553,20 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
         src = np.where(run_of_slot >= 0, run_of_slot, 0)
         return jax.tree.map(lambda x: jax.device_put(x[src], batched), host)
 
-    run_of_slot = np.array([q.take(i) for _ in range(S)])
+    run_of_slot = np.array([q.take() for _ in range(S)])
     slot_inputs = lanes(run_of_slot)
     fields, carry = _init_lanes(pl, nominal, slot_inputs, cfg)
-    # Every chunk's carry goes back under the one sharding the first was compiled for,
-    # since over several devices the outputs come back with a sharding of another
-    # spelling and the second chunk would compile again.
+    # Over several devices a chunk's outputs come back with a sharding of another
+    # spelling, under which the next chunk would compile again, so every carry goes back
+    # under the one sharding the first was compiled for.
     fields, carry = jax.device_put((fields, carry), batched)
+    resharded = len(devices) > 1
     idle = run_of_slot < 0
     if idle.any():  # more slots than runs left: parked
-        fields, carry, slot_inputs = refill(fields, carry, slot_inputs, slot_inputs,
-                                            jax.device_put(np.zeros(S, bool), batched),
-                                            jax.device_put(idle, batched))
+        fields, carry, slot_inputs = _refill(pl, nominal, cfg, fields, carry, slot_inputs,
+                                             slot_inputs,
+                                             jax.device_put(np.zeros(S, bool), batched),
+                                             jax.device_put(idle, batched))
     k_run = np.zeros(S, np.int64)  # each slot's run's clock, in checks
     k0 = 0
     records = []
@@ -556,7 +574,8 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
         k = jax.device_put(k_run.astype(np.int32), batched)
         carry, rec = _run_chunk(carry, fields, slot_inputs, k, nominal, pl, cfg,
                                 checks_per_chunk)
-        carry = jax.device_put(carry, batched)
+        if resharded:
+            carry = jax.device_put(carry, batched)
         k0 += checks_per_chunk
         k_run += checks_per_chunk
         if recording:
@@ -581,15 +600,15 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, i, progress, on_done, rec
                             jax.tree.map(lambda x, d=done_slots: x[d], m))
             fresh = np.zeros(S, bool)
             for sl in done_slots:
-                run_of_slot[sl] = q.take(i)
+                run_of_slot[sl] = q.take()
                 fresh[sl] = run_of_slot[sl] >= 0
             k_run[fresh] = 0
             # Fresh runs start; slots left without one that are not DONE (at the horizon)
             # are parked, unless nothing is left to simulate.
             park = over & (run_of_slot < 0) & (mode != supervisor.DONE)
             if (run_of_slot >= 0).any() and (fresh.any() or park.any()):
-                fields, carry, slot_inputs = refill(
-                    fields, carry, slot_inputs, lanes(run_of_slot),
+                fields, carry, slot_inputs = _refill(
+                    pl, nominal, cfg, fields, carry, slot_inputs, lanes(run_of_slot),
                     jax.device_put(fresh, batched),
                     jax.device_put(run_of_slot < 0, batched),
                 )

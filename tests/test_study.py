@@ -37,7 +37,7 @@ def test_quick_study_resumes_to_the_same_results(tmp_path, compiled):
         "study", chunk_runs=2, slots=1, payload_bounds=[0.5]
     )
     out = str(tmp_path / "quick")
-    programs = ("_run_chunk", "_init_lanes")
+    programs = ("_run_chunk", "_init_lanes", "_refill")
     prov = run_study(cfg, out)
     # The chunk's programs compiled ahead, while the tasks were drawn, served the
     # simulation: the study compiled each once (none if an earlier test compiled the
