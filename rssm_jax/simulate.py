@@ -14,10 +14,10 @@ Every leaf of :class:`RunInputs` has a leading run axis. The runs stream through
 of ``slots`` lanes (all of them at once on accelerators, 8 per device on a CPU:
 :func:`default_slots`): a finished run's lane takes the next run at a chunk's end. Each
 device streams queued runs in a thread of its own (one device: the calling thread), so
-the same code runs on all local GPUs or, on a CPU, on the one host device per core that
-:func:`rssm_jax.configure_cpu` asks for
-(``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it). A recorded
-simulation is one batch ``NamedSharding``-ed over the devices.
+the same code runs on all local GPUs or, on a CPU, in a thread per host device (one
+per core, as :func:`rssm_jax.configure_cpu` asks for;
+``XLA_FLAGS=--xla_force_host_platform_device_count=N`` overrides it), all on the first
+device. A recorded simulation is one batch ``NamedSharding``-ed over the devices.
 """
 
 from __future__ import annotations
@@ -353,8 +353,10 @@ def simulate(
     others wait. The slots are split into one stream per device, each in a thread of its
     own that gives a free slot the next run not yet started, so that no device waits
     at a chunk's end for another (on 2 CPU devices in one batch, 1.5 of 2 cores were
-    busy). A run's metrics are the same in any slot (lanes are independent, stop
-    accumulating when done, and every stream compiles the same batch size).
+    busy). On a CPU the streams share the first device, which runs their programs at
+    once, so that the chunk compiles once. A run's metrics are the same in any slot
+    (lanes are independent, stop accumulating when done, and every stream compiles the
+    same batch size).
 
     progress(t_sim, n_done, n_runs) is called as the simulated clock advances (t_sim:
     the furthest stream's clock, s); on_done(runs, metrics) with the runs (int array)
@@ -407,7 +409,14 @@ def _layout(R: int, cfg: SimConfig, devices, slots):
     # No more devices than slots: a device of padding only would simulate nothing.
     devices = list(jax.local_devices() if devices is None else devices)[:S]
     D = len(devices)
-    groups = [devices] if recording else [[d] for d in devices]
+    if recording:
+        groups = [devices]
+    elif devices[0].platform == "cpu":
+        # XLA:CPU runs the programs of several threads on one device at once, so the
+        # streams share the first device and the one chunk compiled for it.
+        groups = [devices[:1]] * D
+    else:
+        groups = [[d] for d in devices]
     return recording, groups, math.ceil(S / D) * D // len(groups)
 
 
@@ -495,7 +504,8 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
 
     # Tracing is Python, which a thread drawing inputs beside it would slow; XLA's
     # compiles release the GIL and run at once.
-    lowered = [low for g in groups for low in one(g)]
+    streams = [list(g) for g in dict.fromkeys(map(tuple, groups))]
+    lowered = [low for devs in streams for low in one(devs)]
     pool = concurrent.futures.ThreadPoolExecutor(len(lowered) + 1)
     compiles = [pool.submit(low.compile) for low in lowered]
 

@@ -134,13 +134,20 @@ SHARDED = textwrap.dedent(
     # free, on its own clock) ...
     one, _ = sim.simulate(inputs, robot, ts._cfg(HumanConfig()), devices=jax.devices()[:1],
                           slots=2)
-    # ... and at once on two devices with the reference stop-time path (every grid
-    # point in full, screen=0), so this checks the screened search's parity too: all of
-    # it changes nothing but the order of float operations.
+    # ... and at once in a stream per host device with the reference stop-time path
+    # (every grid point in full, screen=0), so this checks the screened search's parity
+    # too: all of it changes nothing but the order of float operations.
     cfg = ts._cfg(HumanConfig())
     ref = dataclasses.replace(cfg, stop_time=dataclasses.replace(cfg.stop_time, screen=0))
     assert cfg.stop_time.screened and not ref.stop_time.screened
+    compiled = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, secs, fun_name="", **kw: compiled.append(str(fun_name))
+        if event == "/jax/core/compile/backend_compile_duration" else None)
     two, _ = sim.simulate(inputs, robot, ref)
+    # The two streams share the first device and its chunk (none compiled where the
+    # compile cache has it).
+    assert sum("_run_chunk" in f for f in compiled) <= 1, compiled
     assert one.r_stops.sum() > 0, one.r_stops  # the human is met: stop times matter
     # Counts and flags exactly; real metrics to 1e-12: the per-device batch shape changes
     # XLA's vectorisation and so the last bits of float sums (seen: 8e-16).
