@@ -394,6 +394,7 @@ def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
     ``split`` gives them as tuples of (n, n) arrays, else as (n, n, 3) and (n, n, 6)."""
     ws, wds, vds, (c, s) = kinematics(robot, q, qd, qdd)
     promote = _any_interval(c)
+    interval_states = _any_interval(q, qd, qdd)
 
     def frame(carry, x):
         R_prev, o_prev = carry
@@ -421,8 +422,9 @@ def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
     z, o_i, o_j = _at(z, (slice(None), None)), _at(ow, (slice(None), None)), _at(ow, (None,))
     u = _matvec(RT, z)  # R_jᵀ z_i
     w = _matvec(RT, _cross(z, _each(lambda a, b: a - b, o_j, o_i)))  # R_jᵀ (z_i × (o_j − o_i))
-    if split:
-        # Each entry's kernel would otherwise compute u and w again.
+    if split and interval_states:
+        # Each entry's kernel would otherwise compute u and w again (for point states the
+        # torque bound's kernel computes u, w and the entries once, fused).
         u, w = jax.lax.optimization_barrier((u, w))
     # Y_ij = u_ijᵀ A_n,j + w_ijᵀ A_f,j with the wrench maps of _wrench_maps written out
     # as cross products, so no (i, j, 10, 3) product is formed:
@@ -435,7 +437,7 @@ def _regressor_parts(robot: RobotModel, q, qd, qdd, split: bool):
         _cross(Vd, u), _cross(Wd, w), _cross(W, _cross(W, w)),
     )
     y_I = _each(lambda a, b: a - b, _lmat_T(Wd, u), _lmat_T(W, _cross(W, u)))
-    if split:
+    if split and interval_states:
         # The torque bound's kernels would otherwise each compute the entries again.
         return jax.lax.optimization_barrier((y_m, y_h, y_I))
     return y_m, y_h, y_I
@@ -591,15 +593,25 @@ def _regressor_tau(box: ParamBox, q, qd, qdd):
         + m_r * (jnp.abs(phi0) + rad)
         + _real_sum(_each(lambda y, i: jnp.abs(y) * i, y_I, I_r))
     )
-    yp = _real_sum(_each(lambda y, p: y * p, y_last, up))
+    if isinstance(y_I, tuple):
+        # Every link sum is written out over (i, j) terms, the payload's column among
+        # them, so that the bound has no other consumer of the entries to keep them in
+        # memory for, and XLA fuses the entries into its kernel.
+        last = (jnp.arange(n) == n - 1).astype(float)[None, :]
+        yp_ij = _real_sum(_each(lambda y, p: y * p, (Y0, *b, *y_I), up)) * last
+        link_sum = lambda x: _rsum([x[:, j] for j in range(n)])
+        yp = link_sum(yp_ij)
+    else:
+        link_sum = lambda x: jnp.sum(x, -1)
+        yp = _real_sum(_each(lambda y, p: y * p, y_last, up))
     p_c, p_r = box.payload_mass.mid, box.payload_mass.rad
-    mid = jnp.sum(mid_j * mask, -1) + p_c * yp
-    radius = jnp.sum(rad_j * mask, -1) + p_r * jnp.abs(yp)
+    mid = link_sum(mid_j * mask) + p_c * yp
+    radius = link_sum(rad_j * mask) + p_r * jnp.abs(yp)
     if iv.rounding_enabled():
         eps = jnp.finfo(mid.dtype).eps
         terms = n * 8 + 12  # float operations along the longest chain of each sum
         mag = (
-            jnp.sum((jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))) * mask, -1)
+            link_sum((jnp.abs(m_c * phi0) + _real_sum(_each(jnp.abs, YI_c))) * mask)
             + jnp.abs(p_c * yp)
             + radius
         )
