@@ -1,11 +1,12 @@
-"""A chunk's cost per lane at several batch sizes: what ``study.slots`` trades.
+"""A chunk's cost per lane at several batch sizes: what ``study.slots`` and a stream's
+smaller batch at its end (``simulate._SHRINK``) trade.
 
     python benchmarks/lanes.py configs/table1.toml --lanes 8,16,32 [--rounds 4]
 
 Takes the first L lanes of the study's batch for each L, runs them ``--warm`` simulated
 seconds in (compiling that batch's chunk), then times one chunk per L in turn, round
-after round, so that every size sees the same machine load. Prints ms per lane and check
-for each round and their median, on the default device (``XLA_FLAGS=
+after round, so that every size sees the same machine load. Prints ms per check for
+each round, their median and the median per lane, on the default device (``XLA_FLAGS=
 --xla_force_host_platform_device_count=1`` on a CPU: one device's batch). A streamed
 study also waits for the busiest lane of a batch of runs in every state and idles lanes
 at its end, which this does not measure: the study itself decides (RESULTS.md, item 22).
@@ -66,14 +67,16 @@ def main(argv=None):
             t0 = time.perf_counter()
             s["carry"], _ = jax.block_until_ready(
                 sim._run_chunk(s["carry"], s["fields"], s["inp"], k, robot, pl, simcfg, C))
-            s["ms"].append((time.perf_counter() - t0) / C / L * 1e3)
+            s["ms"].append((time.perf_counter() - t0) / C * 1e3)
     dev = jax.devices()[0]
     print(f"\n{dev.platform}: {dev.device_kind}, jax {jax.__version__}, commit "
           f"{st.git_commit()}\n")
-    print("| lanes | ms per lane and check, by round | median |\n| --- | --- | --- |")
+    print("| lanes | ms per check, by round | median | ms per lane and check |\n"
+          "| --- | --- | --- | --- |")
     for L in sizes:
         ms = runs[L]["ms"]
-        print(f"| {L} | {', '.join(f'{m:.3f}' for m in ms)} | {np.median(ms):.3f} |")
+        print(f"| {L} | {', '.join(f'{m:.3f}' for m in ms)} | {np.median(ms):.3f} | "
+              f"{np.median(ms) / L:.4f} |")
 
 
 if __name__ == "__main__":

@@ -480,22 +480,22 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     """
     cfg = SimConfig() if cfg is None else cfg
     R = int(jax.tree.leaves(inputs)[0].shape[0])
-    _, groups, per = _layout(R, cfg, devices, slots)
+    recording, groups, per = _layout(R, cfg, devices, slots)
 
-    def one(devs):
+    def one(devs, S):
+        """The programs of a stream of S slots on ``devs``."""
         batched, replicated = _shardings(devs)
         pl, nom = _stream_constants(nominal, cfg, replicated)
         spec = lambda shape, dtype: jax.ShapeDtypeStruct(shape, dtype, sharding=batched)
-        inp = jax.tree.map(lambda x: spec((per, *x.shape[1:]), x.dtype), inputs)
+        inp = jax.tree.map(lambda x: spec((S, *x.shape[1:]), x.dtype), inputs)
         state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
-        k0 = spec((per,), jnp.int32)
-        lowered = [
-            _run_chunk.lower((data, sup, acc), fields, inp, k0, nom, pl, cfg,
-                             cfg.checks_per_chunk),
-            _init_lanes.lower(pl, nom, inp, cfg),
-            _lane_metrics.lower(sup, acc),
-        ]
+        chunk = _run_chunk.lower((data, sup, acc), fields, inp, spec((S,), jnp.int32), nom,
+                                 pl, cfg, cfg.checks_per_chunk)
+        lowered = [chunk, _lane_metrics.lower(sup, acc)]
+        if S != per:
+            return lowered
+        lowered.append(_init_lanes.lower(pl, nom, inp, cfg))
         if per * len(groups) != R:  # slots to refill or to park
             mask = spec((per,), jnp.bool_)
             lowered.append(_refill.lower(pl, nom, cfg, fields, (data, sup, acc), inp, inp,
@@ -505,9 +505,21 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     # Tracing is Python, which a thread drawing inputs beside it would slow; XLA's
     # compiles release the GIL and run at once.
     streams = [list(g) for g in dict.fromkeys(map(tuple, groups))]
-    lowered = [low for devs in streams for low in one(devs)]
-    pool = concurrent.futures.ThreadPoolExecutor(len(lowered) + 1)
-    compiles = [pool.submit(low.compile) for low in lowered]
+    # At most 4 programs and a smaller chunk per stream, and all_compiled.
+    pool = concurrent.futures.ThreadPoolExecutor(5 * len(streams) + 1)
+    compiles = [pool.submit(low.compile) for devs in streams for low in one(devs, per)]
+    small = per if recording else _shrunk(per, streams[0])
+
+    def smaller_chunk(devs):
+        """The chunk a stream moves its last runs into, used once compiled: traced in a
+        thread of its own, beside a caller whose compiles and device work release the
+        GIL."""
+        for low in one(devs, small):
+            low.compile()
+        _SHRUNK_COMPILED.add(_shrink_key(inputs, cfg, small, devs))
+
+    for devs in streams[: len(streams) if small < per else 0]:
+        pool.submit(smaller_chunk, devs)
 
     def all_compiled():
         for f in compiles:
@@ -516,6 +528,26 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     done = pool.submit(all_compiled)
     pool.shutdown(wait=False)
     return done
+
+
+# A stream moves its last runs into a batch of a quarter of its slots on accelerators:
+# in benchmarks/lanes.py a check of 175 lanes costs 0.61 of one of 700 on an H100.
+_SHRINK = 4
+_SHRUNK_COMPILED: set = set()  # _shrink_key of each smaller chunk compile_chunks compiled
+
+
+def _shrunk(S: int, devices) -> int:
+    """The slots a stream of S slots on ``devices`` moves its busy runs into once it has no
+    run left to start and no more are busy: S / _SHRINK rounded up on accelerators; S on
+    a CPU, where another compile would take a core from the simulation, and for at most
+    16 slots."""
+    return S if devices[0].platform == "cpu" or S <= 16 else -(-S // _SHRINK)
+
+
+def _shrink_key(inputs, cfg: SimConfig, S: int, devices):
+    """What the smaller chunk of S slots on ``devices`` is compiled for."""
+    leaves, tree = jax.tree.flatten(inputs)
+    return (cfg, S, tuple(devices), tree, tuple((x.shape[1:], x.dtype) for x in leaves))
 
 
 class _Queue:
@@ -569,6 +601,8 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, progress, on_done, record
                                              jax.device_put(np.zeros(S, bool), batched),
                                              jax.device_put(idle, batched))
     k_run = np.zeros(S, np.int64)  # each slot's run's clock, in checks
+    small = S if recording else _shrunk(S, devices)
+    small_key = _shrink_key(host, cfg, small, devices)
     k0 = 0
     records = []
     while (run_of_slot >= 0).any():
@@ -613,6 +647,14 @@ def _stream(host, nominal, cfg, devices, S, q: _Queue, progress, on_done, record
                     jax.device_put(fresh, batched),
                     jax.device_put(run_of_slot < 0, batched),
                 )
+        busy = run_of_slot >= 0
+        if small < S and busy.sum() <= small and small_key in _SHRUNK_COMPILED:
+            # No run left to start: the busy runs and, to fill the batch, parked slots.
+            keep = np.argsort(~busy, kind="stable")[:small]
+            fields, carry, slot_inputs = jax.tree.map(
+                lambda x, keep=keep: jax.device_put(np.asarray(x)[keep], batched),
+                (fields, carry, slot_inputs))
+            run_of_slot, k_run, S = run_of_slot[keep], k_run[keep], small
         with q.lock:
             t = k0 * cfg.check_dt
             if progress is not None and t > q.clock:

@@ -1,10 +1,13 @@
 """The MJX closed loop: tracking, stops near a parked human, determinism, sharding, runs
-streamed through fewer slots, and the screened stop-time search against the reference."""
+streamed through fewer slots and moved into a smaller batch at the end, and the screened
+stop-time search against the reference."""
 
+import dataclasses
 import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import jax
 import jax.numpy as jnp
@@ -172,6 +175,35 @@ def test_sharded_reference_and_streamed_screened_batches_agree():
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "identical" in out.stdout
+
+
+def test_a_stream_moves_its_last_runs_into_a_smaller_batch(monkeypatch):
+    robot, inputs = _inputs(3, seed=5)
+    # Half-second chunks: the runs end in different chunks (at 2.0, 2.33 and 2.77 s).
+    cfg = dataclasses.replace(_cfg(HumanConfig()), chunk_s=0.5)
+    dev = jax.devices()[:1]
+    whole, _ = sim.simulate(inputs, robot, cfg, devices=dev)
+    # As on accelerators, the last busy run moves into a batch of 1 slot once its
+    # program is compiled (the smaller batch is compiled only by compile_chunks).
+    monkeypatch.setattr(sim, "_shrunk", lambda S, devices: 1)
+    sim.compile_chunks(inputs, robot, cfg, dev).result()
+    key = sim._shrink_key(inputs, cfg, 1, dev)
+    deadline = time.monotonic() + 600
+    while key not in sim._SHRUNK_COMPILED and time.monotonic() < deadline:
+        time.sleep(0.5)
+    sizes, run_chunk = [], sim._run_chunk
+    monkeypatch.setattr(sim, "_run_chunk", lambda carry, fields, inp, *a: (
+        sizes.append(len(inp.phase)), run_chunk(carry, fields, inp, *a))[1])
+    moved, _ = sim.simulate(inputs, robot, cfg, devices=dev)
+    assert sizes[0] == 3 and sizes[-1] == 1, sizes
+    # Counts and flags exactly, real metrics to the last bits that XLA:CPU's vectorisation
+    # of another batch size changes.
+    for k in ("r_stops", "n_infeasible", "saturations", "done"):
+        np.testing.assert_array_equal(moved.__dict__[k], whole.__dict__[k], err_msg=k)
+    for k in ("ts_ms", "r_sz", "t_time_s", "max_ratio", "max_error", "min_clearance",
+              "min_limit_margin"):
+        np.testing.assert_allclose(moved.__dict__[k], whole.__dict__[k], rtol=1e-12,
+                                   atol=1e-15, err_msg=k)
 
 
 def test_v_h_below_the_human_speed_is_an_error():
