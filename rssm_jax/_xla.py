@@ -7,9 +7,10 @@ types) keeps XLA:CPU from handing wide batched ops (16 lanes or more, or 8 lanes
 pass's 16 samples vmapped) to YNNPACK fusions, which run the stop-time solve about 3x
 slower than XLA's own loops (4x for the vmapped 8-lane solve).
 
-``--xla_force_host_platform_device_count`` is set to the number of cores because one
-XLA:CPU device runs a batch on about one core and :func:`~rssm_jax.simulate.simulate`
-shards its runs over the devices; it changes nothing on a GPU.
+``--xla_force_host_platform_device_count`` is set to the number of cores because
+:func:`~rssm_jax.simulate.simulate` streams runs in a thread per device and one stream's
+batch keeps about one core busy (on a CPU the streams run on the first device, which runs
+their programs at once); it changes nothing on a GPU.
 
 ``--xla_gpu_autotune_level=0``: XLA:GPU's autotuner times candidate kernels while it
 compiles and keeps the fastest, so the same study's last bits varied from one cold run
