@@ -355,8 +355,11 @@ def simulate(
     at a chunk's end for another (on 2 CPU devices in one batch, 1.5 of 2 cores were
     busy). On a CPU the streams share the first device, which runs their programs at
     once, so that the chunk compiles once. A run's metrics are the same in any slot
-    (lanes are independent, stop accumulating when done, and every stream compiles the
-    same batch size).
+    (lanes are independent and stop accumulating when done). On an accelerator a stream
+    with no run left to start and at most a quarter of its slots busy moves them into a
+    batch of a quarter of its slots, once :func:`compile_chunks` has compiled that
+    batch's chunk for the same arguments (a study compiles it); Table 1's bits on a GPU
+    are the same either way, and a CPU keeps its batch.
 
     progress(t_sim, n_done, n_runs) is called as the simulated clock advances (t_sim:
     the furthest stream's clock, s); on_done(runs, metrics) with the runs (int array)
@@ -477,6 +480,9 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     returns once they are lowered, with a future that is done when every one is
     compiled. So a caller can compute the real inputs while XLA compiles (the study
     draws its tasks meanwhile), and jax's in-memory cache then serves simulate's calls.
+    On accelerators it also traces and compiles, in a thread of its own, the chunk of
+    the smaller batch that a stream moves its last runs into, which the future does not
+    wait for and simulate uses only once it is compiled.
     """
     cfg = SimConfig() if cfg is None else cfg
     R = int(jax.tree.leaves(inputs)[0].shape[0])
