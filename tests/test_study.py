@@ -5,7 +5,6 @@ import json
 import os
 import sys
 
-import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -14,21 +13,6 @@ import rssm_jax
 from rssm_jax.cli import main
 from rssm_jax.config import ConfigError, load_config
 from rssm_jax.study import run_study
-
-
-@pytest.fixture
-def compiled():
-    """The names of the functions XLA compiles while the test runs (listened to only
-    for the test's duration)."""
-    names = []
-
-    def listener(event, secs, fun_name="", **kw):
-        if event == "/jax/core/compile/backend_compile_duration":
-            names.append(str(fun_name))
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    yield names
-    jax.monitoring.unregister_event_duration_listener(listener)
 
 
 def test_quick_study_resumes_to_the_same_results(tmp_path, compiled):
