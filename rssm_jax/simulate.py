@@ -480,9 +480,9 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     returns once they are lowered, with a future that is done when every one is
     compiled. So a caller can compute the real inputs while XLA compiles (the study
     draws its tasks meanwhile), and jax's in-memory cache then serves simulate's calls.
-    On accelerators it also traces and compiles, in a thread of its own, the chunk of
-    the smaller batch that a stream moves its last runs into, which the future does not
-    wait for and simulate uses only once it is compiled.
+    On accelerators it also traces and compiles, in a thread of its own, the chunk and
+    the refill of the smaller batch that a stream moves its last runs into, which the
+    future does not wait for and simulate uses only once they are compiled.
     """
     cfg = SimConfig() if cfg is None else cfg
     R = int(jax.tree.leaves(inputs)[0].shape[0])
@@ -499,11 +499,11 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
         chunk = _run_chunk.lower((data, sup, acc), fields, inp, spec((S,), jnp.int32), nom,
                                  pl, cfg, cfg.checks_per_chunk)
         lowered = [chunk, _lane_metrics.lower(sup, acc)]
-        if S != per:
-            return lowered
-        lowered.append(_init_lanes.lower(pl, nom, inp, cfg))
-        if per * len(groups) != R:  # slots to refill or to park
-            mask = spec((per,), jnp.bool_)
+        if S == per:
+            lowered.append(_init_lanes.lower(pl, nom, inp, cfg))
+        # Slots to refill or to park; a smaller batch parks runs at the horizon.
+        if S != per or per * len(groups) != R:
+            mask = spec((S,), jnp.bool_)
             lowered.append(_refill.lower(pl, nom, cfg, fields, (data, sup, acc), inp, inp,
                                          mask, mask))
         return lowered

@@ -177,7 +177,7 @@ def test_sharded_reference_and_streamed_screened_batches_agree():
     assert "identical" in out.stdout
 
 
-def test_a_stream_moves_its_last_runs_into_a_smaller_batch(monkeypatch):
+def test_a_stream_moves_its_last_runs_into_a_smaller_batch(monkeypatch, compiled):
     robot, inputs = _inputs(3, seed=5)
     # Half-second chunks: the runs end in different chunks (at 2.0, 2.33 and 2.77 s).
     cfg = dataclasses.replace(_cfg(HumanConfig()), chunk_s=0.5)
@@ -196,6 +196,15 @@ def test_a_stream_moves_its_last_runs_into_a_smaller_batch(monkeypatch):
         sizes.append(len(inp.phase)), run_chunk(carry, fields, inp, *a))[1])
     moved, _ = sim.simulate(inputs, robot, cfg, devices=dev)
     assert sizes[0] == 3 and sizes[-1] == 1, sizes
+    # The refill that parks a run at the horizon after the move was compiled ahead too.
+    batched, replicated = sim._shardings(dev)
+    pl, nominal = sim._stream_constants(robot, cfg, replicated)
+    lane = jax.tree.map(lambda x: jax.device_put(np.asarray(x)[:1], batched), inputs)
+    fields, carry = jax.device_put(sim._init_lanes(pl, nominal, lane, cfg), batched)
+    mask = jax.device_put(np.ones(1, bool), batched)
+    n = len(compiled)
+    sim._refill(pl, nominal, cfg, fields, carry, lane, lane, mask, mask)
+    assert not any("_refill" in f for f in compiled[n:]), compiled[n:]
     # Counts and flags exactly, real metrics to the last bits that XLA:CPU's vectorisation
     # of another batch size changes.
     for k in ("r_stops", "n_infeasible", "saturations", "done"):
