@@ -60,7 +60,7 @@ def _child(argv):
     R = cfg["study"]["runs"]
     runs = range(0, min(R, cfg["study"]["chunk_runs"] or R))
     lanes = len(idx) * len(cfg["study"]["payload_bounds"]) * len(runs)
-    shapes = st._batch_shapes([variants[i] for i in idx], lane, robot, runs, lanes, cfg)
+    shapes = st._batch_shapes([variants[i] for i in idx], lane, robot, lanes, cfg)
     t0 = time.perf_counter()
     done = sim.compile_chunks(shapes, robot, base, slots=cfg["study"]["slots"] or None)
     t1 = time.perf_counter()

@@ -43,7 +43,7 @@ from rssm_jax import processes
 from rssm_jax import simulate as sim
 from rssm_jax.config import ConfigError, StudyConfig
 from rssm_jax.robot import param_box, sample_params
-from rssm_jax.trajectory import Path, sample_task
+from rssm_jax.trajectory import Path, sample_task, task_candidates
 
 __all__ = [
     "PAPER_TABLE1",
@@ -235,19 +235,23 @@ def _group_batch(variants, lane: dict, robot, paths, keys, runs: slice) -> sim.R
     return dataclasses.replace(inputs, lane=rep)
 
 
-def _batch_shapes(variants, lane, robot, runs: range, lanes: int, widest) -> sim.RunInputs:
+def _batch_shapes(variants, lane, robot, lanes: int, widest) -> sim.RunInputs:
     """Shapes and dtypes (``jax.ShapeDtypeStruct``) of ``lanes`` lanes of
-    :func:`_group_batch`'s inputs, traced without drawing a task."""
-    R = widest["study"]["runs"]
+    :func:`_group_batch`'s inputs: one lane's, traced without drawing a task (a task is
+    one of its candidates). Tracing the draw's torque test and every bound's box would
+    take a second, before the chunk's trace can start."""
+    v = variants[0]
+    task = _task_configs(widest, robot)[0]
 
-    def batch():
-        keys = _keys(widest, R)
-        paths = _draw(widest, robot, _task_configs(widest, robot)[0])(keys).path
-        return _group_batch(variants, lane, robot, [paths] * len(variants), keys,
-                            slice(runs.start, runs.stop))
+    def one():
+        keys = _keys(widest, 1)
+        first = lambda k: jax.tree.map(lambda x: x[0], task_candidates(k, robot, task))
+        inp = _inputs(v, robot, jax.vmap(first)(keys), keys, v["study"]["payload_bounds"][0],
+                      slice(0, 1))
+        return dataclasses.replace(inp, lane={k: jnp.asarray(x)[:1] for k, x in lane.items()})
 
-    full = jax.eval_shape(batch)
-    return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype), full)
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct((lanes, *x.shape[1:]), x.dtype),
+                        jax.eval_shape(one))
 
 
 def run_inputs(cfg: StudyConfig, robot, bound: float, run: int,
@@ -512,8 +516,8 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
         None,
     )
     if first is not None:
-        r, (base, idx, lane), n_first = first
-        shapes = _batch_shapes([variants[i] for i in idx], lane, robot, r, n_first, cfg)
+        _, (base, idx, lane), n_first = first
+        shapes = _batch_shapes([variants[i] for i in idx], lane, robot, n_first, cfg)
         compiled = sim.compile_chunks(shapes, robot, base, devices, slots)
         pending.append(compiled)
     # The figures' imports (matplotlib, ~1 s) run beside the study, not after it.

@@ -52,6 +52,7 @@ __all__ = [
     "stop_timing_enclosure",
     "restart_timing",
     "sample_task",
+    "task_candidates",
     "random_task",
 ]
 
@@ -478,15 +479,9 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
     from rssm_jax.dynamics import ia_rnea  # deferred: dynamics is only needed here
 
     cfg = TaskConfig() if cfg is None else cfg
-    W, n = cfg.n_waypoints, robot.n
-    dtype = robot.q_lo.dtype
-    ready = _ready_pose(robot, cfg)
-    box_lo, box_hi = _joint_box(robot, cfg)
-    lo = box_lo + cfg.limit_margin
-    hi = box_hi - cfg.limit_margin
-    u = jax.random.uniform(key, (cfg.candidates, W, n), dtype=dtype)
-    cand = lo + u * (hi - lo)
-    full = jnp.concatenate([jnp.broadcast_to(ready, (cfg.candidates, 1, n)), cand], axis=1)
+    n = robot.n
+    cands = task_candidates(key, robot, cfg)
+    full = cands.waypoints
     peak = jnp.abs(jnp.diff(full, axis=1)) * (P1_MAX / cfg.segment_time)
     vel_ok = jnp.all(peak <= cfg.velocity_scale * robot.qd_max, axis=(1, 2))
     M = min(cfg.torque_candidates, cfg.candidates)
@@ -513,8 +508,25 @@ def sample_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Ta
                                 picked)
     ok = vel_ok[idx] & ok_torque
     first = jnp.argmax(ok)
-    path = Path(picked[first], jnp.asarray(cfg.segment_time, dtype))
+    path = jax.tree.map(lambda x: x[idx[first]], cands)
     return TaskDraw(path, ok[first], jnp.sum(ok))
+
+
+def task_candidates(key: jax.Array, robot, cfg: TaskConfig | None = None) -> Path:
+    """The ``cfg.candidates`` paths (C,) that :func:`sample_task` draws a task from,
+    before its tests: the ready pose, then W waypoints uniform inside the joint ranges
+    shrunk by ``cfg.limit_margin``."""
+    cfg = TaskConfig() if cfg is None else cfg
+    C, W, n = cfg.candidates, cfg.n_waypoints, robot.n
+    dtype = robot.q_lo.dtype
+    ready = _ready_pose(robot, cfg)
+    box_lo, box_hi = _joint_box(robot, cfg)
+    lo = box_lo + cfg.limit_margin
+    hi = box_hi - cfg.limit_margin
+    u = jax.random.uniform(key, (C, W, n), dtype=dtype)
+    cand = lo + u * (hi - lo)
+    full = jnp.concatenate([jnp.broadcast_to(ready, (C, 1, n)), cand], axis=1)
+    return Path(full, jnp.full((C,), cfg.segment_time, dtype))
 
 
 def random_task(key: jax.Array, robot, box, cfg: TaskConfig | None = None) -> Path:
