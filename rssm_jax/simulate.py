@@ -489,24 +489,23 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     recording, groups, per = _layout(R, cfg, devices, slots)
 
     def one(devs, S):
-        """The programs of a stream of S slots on ``devs``."""
+        """The programs of a stream of S slots on ``devs``, each yielded once lowered (the
+        chunk first, so that its compile, the longest, starts first)."""
         batched, replicated = _shardings(devs)
         pl, nom = _stream_constants(nominal, cfg, replicated)
         spec = lambda shape, dtype: jax.ShapeDtypeStruct(shape, dtype, sharding=batched)
         inp = jax.tree.map(lambda x: spec((S, *x.shape[1:]), x.dtype), inputs)
         state = jax.eval_shape(functools.partial(_init_lanes, cfg=cfg), pl, nom, inp)
         fields, (data, sup, acc) = jax.tree.map(lambda x: spec(x.shape, x.dtype), state)
-        chunk = _run_chunk.lower((data, sup, acc), fields, inp, spec((S,), jnp.int32), nom,
-                                 pl, cfg, cfg.checks_per_chunk)
-        lowered = [chunk, _lane_metrics.lower(sup, acc)]
+        yield _run_chunk.lower((data, sup, acc), fields, inp, spec((S,), jnp.int32), nom, pl,
+                               cfg, cfg.checks_per_chunk)
+        yield _lane_metrics.lower(sup, acc)
         if S == per:
-            lowered.append(_init_lanes.lower(pl, nom, inp, cfg))
+            yield _init_lanes.lower(pl, nom, inp, cfg)
         # Slots to refill or to park; a smaller batch parks runs at the horizon.
         if S != per or per * len(groups) != R:
             mask = spec((S,), jnp.bool_)
-            lowered.append(_refill.lower(pl, nom, cfg, fields, (data, sup, acc), inp, inp,
-                                         mask, mask))
-        return lowered
+            yield _refill.lower(pl, nom, cfg, fields, (data, sup, acc), inp, inp, mask, mask)
 
     # Tracing is Python, which a thread drawing inputs beside it would slow; XLA's
     # compiles release the GIL and run at once.
