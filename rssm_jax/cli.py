@@ -17,6 +17,7 @@ import argparse
 import logging
 import os
 import sys
+import threading
 import time
 
 from rssm_jax._xla import use_compile_cache
@@ -111,6 +112,9 @@ def main(argv=None) -> int:
     # XLA's persistent cache lets a rerun of a config skip the chunk's compile;
     # RSSM_JAX_CACHE="" turns it off.
     use_compile_cache()
+    # The devices' clients start (a second or more on a GPU, with the GIL released) while
+    # the study's modules import; an error there is raised by the first use below.
+    threading.Thread(target=_start_backends, daemon=True).start()
     devices = None
     if getattr(args, "device", None) is not None:
         try:
@@ -157,6 +161,15 @@ def main(argv=None) -> int:
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
+
+
+def _start_backends() -> None:
+    import jax
+
+    try:
+        jax.devices()
+    except RuntimeError:
+        pass
 
 
 def _env_int(name: str):
