@@ -203,6 +203,13 @@ def _draw_tasks(cfg: StudyConfig, robot, keys, task) -> Path:
 
 
 def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
+    return dataclasses.replace(_draws(cfg, robot, keys, bound, runs),
+                               path=jax.tree.map(lambda x: x[runs], paths))
+
+
+def _draws(cfg: StudyConfig, robot, keys, bound: float, runs: slice) -> sim.RunInputs:
+    """The inputs of runs ``runs`` under payload bound ``bound`` but their paths (path
+    None): what the runs' keys alone give (true robots, human phases, planning model)."""
     box = param_box(robot, cfg.uncertainty(bound))
     ks = keys[runs]
     trues = jax.vmap(lambda k: sample_params(jax.random.fold_in(k, 1), box))(ks)
@@ -213,26 +220,32 @@ def _inputs(cfg: StudyConfig, robot, paths, keys, bound: float, runs: slice):
         model = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), box)
     else:
         model = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), robot)
-    path = jax.tree.map(lambda x: x[runs], paths)
-    return sim.RunInputs(path, trues, phases, model)
-
-
-def _batch(cfg: StudyConfig, robot, paths, keys, runs: slice) -> sim.RunInputs:
-    """One simulated batch: the runs under every payload bound (bound-major)."""
-    bounds = cfg["study"]["payload_bounds"]
-    parts = [_inputs(cfg, robot, paths, keys, b, runs) for b in bounds]
-    return jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
+    return sim.RunInputs(None, trues, phases, model)
 
 
 def _group_batch(variants, lane: dict, robot, paths, keys, runs: slice) -> sim.RunInputs:
-    """The batch of a group of sweep variants (variant-major, each as :func:`_batch` with
-    its own tasks, ``paths`` one per variant), with the group's per-lane values
-    (``lane``: {"part.field": (variants, ...)})."""
-    parts = [_batch(v, robot, p, keys, runs) for v, p in zip(variants, paths, strict=True)]
+    """The batch of a group of sweep variants (variant-major, then bound-major, each
+    variant with its own tasks, ``paths`` one per variant), with the group's per-lane
+    values (``lane``: {"part.field": (variants, ...)})."""
+    return _with_paths(_group_draws(variants, lane, robot, keys, runs), variants, paths, runs)
+
+
+def _group_draws(variants, lane: dict, robot, keys, runs: slice) -> sim.RunInputs:
+    """:func:`_group_batch` but its paths (path None), which the tasks' draw gives."""
+    parts = [_draws(v, robot, keys, b, runs) for v in variants
+             for b in v["study"]["payload_bounds"]]
     inputs = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
     per = len(variants[0]["study"]["payload_bounds"]) * (runs.stop - runs.start)
     rep = {k: jnp.repeat(jnp.asarray(v), per, axis=0) for k, v in lane.items()}
     return dataclasses.replace(inputs, lane=rep)
+
+
+def _with_paths(draws: sim.RunInputs, variants, paths, runs: slice) -> sim.RunInputs:
+    """:func:`_group_draws`'s batch with each variant's paths of runs ``runs``, once per
+    payload bound."""
+    B = len(variants[0]["study"]["payload_bounds"])
+    mine = [jax.tree.map(lambda x: x[runs], p) for p in paths for _ in range(B)]
+    return dataclasses.replace(draws, path=jax.tree.map(lambda *x: jnp.concatenate(x), *mine))
 
 
 def _batch_shapes(variants, lane, robot, lanes: int, widest) -> sim.RunInputs:
@@ -353,7 +366,7 @@ def run_study(
     provenance dict. ``progress`` receives one line per chunk event. A folder holding
     another config's results is refused (a ConfigError) unless ``force``, which deletes
     its chunks."""
-    pending = []  # the first chunk's compile, running in a thread
+    pending = []  # the first batch's compile and draws, the figures' import: threads
     try:
         return _run_study(cfg, out_dir, devices, progress, pending, force)
     finally:
@@ -511,19 +524,25 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
     # built; jax's cache then serves simulate(). (A chunk whose partial file holds
     # every lane simulates nothing.)
     first = next(
-        ((r, g, len(group_lanes(g[1], len(r), k)[0])) for _, r, _, k in todo for g in groups
-         if len(group_lanes(g[1], len(r), k)[0])),
+        ((r, gi, len(group_lanes(g[1], len(r), k)[0])) for _, r, _, k in todo
+         for gi, g in enumerate(groups) if len(group_lanes(g[1], len(r), k)[0])),
         None,
     )
+    # The figures' imports (matplotlib, ~1 s) run beside the study, not after it, and the
+    # first batch's draws beside its tasks: eager jax, whose many small compiles release
+    # the GIL.
+    beside = concurrent.futures.ThreadPoolExecutor(2)
+    early = {}
     if first is not None:
-        _, (base, idx, lane), n_first = first
+        r, gi, n_first = first
+        base, idx, lane = groups[gi]
         shapes = _batch_shapes([variants[i] for i in idx], lane, robot, n_first, cfg)
         compiled = sim.compile_chunks(shapes, robot, base, devices, slots)
-        pending.append(compiled)
-    # The figures' imports (matplotlib, ~1 s) run beside the study, not after it.
-    plots = concurrent.futures.ThreadPoolExecutor(1)
-    pending.append(plots.submit(importlib.import_module, "rssm_jax.plots"))
-    plots.shutdown(wait=False)
+        early[r.start, gi] = beside.submit(_group_draws, [variants[i] for i in idx], lane,
+                                           robot, _keys(cfg, R), slice(r.start, r.stop))
+        pending += [compiled, early[r.start, gi]]
+    pending.append(beside.submit(importlib.import_module, "rssm_jax.plots"))
+    beside.shutdown(wait=False)
     paths, keys = _tasks(cfg, robot, R)
     say(f"{R} tasks drawn ({time.perf_counter() - t0:.1f} s)")
     bar = _bar(progress, len(todo) * len(groups) * horizon)
@@ -537,8 +556,12 @@ def _run_study(cfg, out_dir, devices, progress, pending: list, force: bool) -> d
             for gi, (base, idx, lane) in enumerate(groups):
                 lanes, every = group_lanes(idx, n, kept)
                 where = {global_lane: k for k, global_lane in enumerate(every)}
-                inputs = _group_batch([variants[i] for i in idx], lane, robot,
-                                      [paths[i] for i in idx], keys, slice(runs.start, runs.stop))
+                mine = [variants[i] for i in idx]
+                draws = early.pop((runs.start, gi), None)
+                draws = (draws.result() if draws is not None else
+                         _group_draws(mine, lane, robot, keys, slice(runs.start, runs.stop)))
+                inputs = _with_paths(draws, mine, [paths[i] for i in idx],
+                                     slice(runs.start, runs.stop))
                 inputs = jax.tree.map(lambda x, pick=[where[i] for i in lanes]: x[np.array(
                     pick, dtype=int)], inputs)
                 seen = [0.0]
