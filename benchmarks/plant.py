@@ -22,7 +22,6 @@ interleaved, and the largest |Δq| between the plant as built and each of the la
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import rssm_jax
@@ -42,10 +41,7 @@ from rssm_jax import simulate as sim  # noqa: E402
 
 def _scan(pl, robot, cfg, steps, kind):
     def run(fields, true, q0):
-        if kind == "plant":
-            d = plant_mod.init_state(pl, q0)
-        else:
-            d = pl.blank.replace(qpos=q0)
+        d = plant_mod.init_data(pl, q0)
 
         def body(d, _):
             if kind == "bare":
@@ -76,9 +72,8 @@ def main(argv=None):
 
         def without(bits, built=built):
             m = built.model
-            m = m.replace(opt=m.opt.replace(disableflags=m.opt.disableflags & ~bits))
-            # A blank data of this model: its constraint rows are sized by its flags.
-            return dataclasses.replace(built, model=m, blank=mjx.make_data(m))
+            opt = m.opt.replace(disableflags=m.opt.disableflags & ~bits)
+            return plant_mod.Plant(m.replace(opt=opt), built.links, built.payload)
 
         compiled, q_end, times = {}, {}, {}
         kinds = (
