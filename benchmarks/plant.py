@@ -22,6 +22,7 @@ interleaved, and the largest |Δq| between the plant as built and each of the la
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import rssm_jax
@@ -41,7 +42,10 @@ from rssm_jax import simulate as sim  # noqa: E402
 
 def _scan(pl, robot, cfg, steps, kind):
     def run(fields, true, q0):
-        d = plant_mod.init_data(pl, q0)
+        if kind == "plant":
+            d = plant_mod.init_state(pl, q0)
+        else:
+            d = pl.blank.replace(qpos=q0)
 
         def body(d, _):
             if kind == "bare":
@@ -72,8 +76,9 @@ def main(argv=None):
 
         def without(bits, built=built):
             m = built.model
-            opt = m.opt.replace(disableflags=m.opt.disableflags & ~bits)
-            return plant_mod.Plant(m.replace(opt=opt), built.links, built.payload)
+            m = m.replace(opt=m.opt.replace(disableflags=m.opt.disableflags & ~bits))
+            # A blank data of this model: its constraint rows are sized by its flags.
+            return dataclasses.replace(built, model=m, blank=mjx.make_data(m))
 
         compiled, q_end, times = {}, {}, {}
         kinds = (

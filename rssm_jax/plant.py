@@ -26,6 +26,11 @@ MJX's passive forces and the Euler step's implicit damping are disabled as well:
 the damping zeroed and no springs in the MJCF both are zero, but MJX would compute them
 anyway, the implicit damping as a second factorisation of M in every step (MuJoCo C
 skips it when no dof has damping).
+
+A run carries only its :class:`State` from step to step, and each step starts MJX from
+a blank ``mjx.Data`` holding it: carried whole, every quantity MJX computes (site frames,
+body accelerations, the actuator forces…) would be a loop output that XLA must compute
+and keep, though no later step reads it.
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ from rssm_jax.dynamics import friction, rnea
 from rssm_jax.io import to_mjcf
 from rssm_jax.robot import RobotModel
 
-__all__ = ["PlantConfig", "Plant", "make_plant", "run_fields", "control", "step"]
+__all__ = ["PlantConfig", "Plant", "State", "make_plant", "run_fields", "control", "step",
+           "init_state"]
 
 
 # The MuJoCo stages the plant disables, each computing nothing it has (module docstring).
@@ -76,13 +82,28 @@ class PlantConfig:
 class Plant:
     """The shared MJX model and the body ids that carry per-run parameters.
 
-    model: mjx.Model of ``to_mjcf(nominal)``; links: (n,) body ids of link1..linkN;
-    payload: the payload body id.
+    model: mjx.Model of ``to_mjcf(nominal)``; blank: its ``mjx.make_data``, which every
+    step fills with a run's state; links: (n,) body ids of link1..linkN; payload: the
+    payload body id.
     """
 
     model: mjx.Model
+    blank: mjx.Data
     links: tuple = dataclasses.field(metadata=dict(static=True))
     payload: int = dataclasses.field(metadata=dict(static=True))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class State:
+    """What one run's plant carries from step to step (``mjx.Data``'s names): qpos (n,)
+    rad, qvel (n,) rad/s, and qacc (n,) rad/s², the acceleration the last step integrated
+    (zero at the start). Without activations, mocap bodies or constraints (no warm start)
+    MuJoCo's state is (qpos, qvel)."""
+
+    qpos: jax.Array
+    qvel: jax.Array
+    qacc: jax.Array
 
 
 def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
@@ -97,7 +118,9 @@ def make_plant(nominal: RobotModel, cfg: PlantConfig | None = None) -> Plant:
     )
     payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
     # MJX would take jax.devices()[0], which another process of a job owns.
-    return Plant(mjx.put_model(m, device=jax.local_devices()[0]), links, payload)
+    device = jax.local_devices()[0]
+    return Plant(mjx.put_model(m, device=device), mjx.make_data(m, device=device), links,
+                 payload)
 
 
 def _quat_from_rotmat(R):
@@ -158,16 +181,19 @@ def friction_force(robot: RobotModel, cfg: PlantConfig, qd):
     return robot.fv * qd + robot.fc * jnp.tanh(qd / cfg.friction_eps)
 
 
-def step(plant: Plant, fields: dict, true: RobotModel, cfg: PlantConfig, data: mjx.Data, tau):
-    """One MJX step of one run under command ``tau`` with its true friction."""
+def step(plant: Plant, fields: dict, true: RobotModel, cfg: PlantConfig, state: State, tau):
+    """One MJX step of one run under command ``tau`` with its true friction: the next
+    :class:`State`."""
     mx = plant.model.replace(**fields)
-    data = data.replace(ctrl=tau, qfrc_applied=-friction_force(true, cfg, data.qvel))
-    return mjx.step(mx, data)
+    d = plant.blank.replace(qpos=state.qpos, qvel=state.qvel, ctrl=tau,
+                            qfrc_applied=-friction_force(true, cfg, state.qvel))
+    d = mjx.step(mx, d)
+    return State(d.qpos, d.qvel, d.qacc)
 
 
-def init_data(plant: Plant, q0, qd0=None):
-    """MJX data at rest (or at ``qd0``) in pose ``q0`` (float64 with x64 on)."""
-    m = plant.model
-    d = mjx.make_data(m)
-    qd0 = jnp.zeros_like(q0) if qd0 is None else qd0
-    return d.replace(qpos=jnp.asarray(q0, d.qpos.dtype), qvel=jnp.asarray(qd0, d.qvel.dtype))
+def init_state(plant: Plant, q0, qd0=None) -> State:
+    """The state at rest (or at ``qd0``) in pose ``q0``, in the blank data's dtype."""
+    dtype = plant.blank.qpos.dtype
+    q0 = jnp.asarray(q0, dtype)
+    qd0 = jnp.zeros_like(q0) if qd0 is None else jnp.asarray(qd0, dtype)
+    return State(q0, qd0, jnp.zeros_like(q0))

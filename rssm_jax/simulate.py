@@ -439,7 +439,7 @@ def _stream_constants(nominal, cfg, replicated):
 def _init(pl, nominal, cfg, inp):
     """One run's plant fields and first carry (data, supervisor, metrics) at rest."""
     fields = plant_mod.run_fields(pl, inp.true)
-    data = plant_mod.init_data(pl, inp.path.waypoints[0])
+    data = plant_mod.init_state(pl, inp.path.waypoints[0])
     sup = supervisor.init_state(cfg.safety.n_zones, cfg.at_lane(inp.lane).stop_time.t_wc)
     n = nominal.n
     acc = _Acc(jnp.zeros(n), jnp.int32(0), jnp.zeros(()), jnp.full((), jnp.inf),
@@ -727,8 +727,9 @@ def check_costs(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None = 
 
         return jax.lax.scan(body, (d, a), js)[0]
 
-    def step_one(d, f):
+    def step_one(s, f):
         mx = pl.model.replace(**f)
+        d = pl.blank.replace(qpos=s.qpos, qvel=s.qvel)
         return jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None,
                             length=C * cfg.supervisor_period)[0]
 

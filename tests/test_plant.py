@@ -37,7 +37,7 @@ def test_true_armature_enters_the_plant():
     q0 = jnp.array([0.1, -0.7, 0.2, -2.2, 0.1, 1.6, 0.7])
     taus = np.random.default_rng(0).uniform(-8, 8, (50, 7))
     step = jax.jit(lambda d, tau: pl.step(plant, fields, true, cfg, d, tau))
-    d = pl.init_data(plant, q0)
+    d = pl.init_state(plant, q0)
     for tau in taus:
         d = step(d, jnp.asarray(tau))
     q, qd = _c_steps(true, cfg, np.asarray(q0), taus)
