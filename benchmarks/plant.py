@@ -13,7 +13,7 @@ what it is built from:
 - the plant with MJX's passive forces and the Euler step's implicit damping on (both zero
   here: no springs, damping zeroed);
 - the plant with MuJoCo's constraint solver on, i.e. the rows of the seven joint limits
-  (never active here).
+  (never active here), cold-started each step (the plant carries no warm start).
 
 Prints the compile time and the median (and min) per step over ``reps`` calls, the kinds
 interleaved, and the largest |Δq| between the plant as built and each of the last two.

@@ -14,10 +14,10 @@ results are there, and writes its animation and its trace (``.npz`` beside it).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import logging
 import os
 import sys
-import threading
 import time
 
 from rssm_jax._xla import use_compile_cache
@@ -113,8 +113,15 @@ def main(argv=None) -> int:
     # RSSM_JAX_CACHE="" turns it off.
     use_compile_cache()
     # The devices' clients start (a second or more on a GPU, with the GIL released) while
-    # the study's modules import; an error there is raised by the first use below.
-    threading.Thread(target=_start_backends, daemon=True).start()
+    # the study's modules import. A client that fails is raised here: jax would serve
+    # the platforms started before it, a GPU run would quietly become a CPU one.
+    clients = concurrent.futures.ThreadPoolExecutor(1)
+    started = clients.submit(jax.devices)
+    clients.shutdown(wait=False)
+    from rssm_jax import processes
+    from rssm_jax.study import run_robustness, run_study
+
+    started.result()
     devices = None
     if getattr(args, "device", None) is not None:
         try:
@@ -122,8 +129,6 @@ def main(argv=None) -> int:
         except RuntimeError as e:
             print(f"error: --device {args.device}: {e}", file=sys.stderr)
             return 2
-    from rssm_jax import processes
-    from rssm_jax.study import run_robustness, run_study
 
     def check():  # combinations of keys that each pass alone (v_h below speed, ...)
         robot = cfg.robot()
@@ -161,15 +166,6 @@ def main(argv=None) -> int:
         return 2
     say(f"done: {prov['study']} on {prov['device']}, wall {prov['wall_s']} s")
     return 0
-
-
-def _start_backends() -> None:
-    import jax
-
-    try:
-        jax.devices()
-    except RuntimeError:
-        pass
 
 
 def _env_int(name: str):

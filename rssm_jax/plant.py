@@ -183,7 +183,8 @@ def friction_force(robot: RobotModel, cfg: PlantConfig, qd):
 
 def step(plant: Plant, fields: dict, true: RobotModel, cfg: PlantConfig, state: State, tau):
     """One MJX step of one run under command ``tau`` with its true friction: the next
-    :class:`State`."""
+    :class:`State` (MJX's clock and warm start are the blank data's, which nothing here
+    reads)."""
     mx = plant.model.replace(**fields)
     d = plant.blank.replace(qpos=state.qpos, qvel=state.qvel, ctrl=tau,
                             qfrc_applied=-friction_force(true, cfg, state.qvel))

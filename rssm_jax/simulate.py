@@ -512,7 +512,13 @@ def compile_chunks(inputs: RunInputs, nominal: RobotModel, cfg: SimConfig | None
     streams = [list(g) for g in dict.fromkeys(map(tuple, groups))]
     # At most 4 programs and a smaller chunk per stream, and all_compiled.
     pool = concurrent.futures.ThreadPoolExecutor(5 * len(streams) + 1)
-    compiles = [pool.submit(low.compile) for devs in streams for low in one(devs, per)]
+    compiles = []
+    try:
+        for devs in streams:
+            compiles += [pool.submit(low.compile) for low in one(devs, per)]
+    except BaseException:  # a lowering failed: no compile of ours outlives the error
+        concurrent.futures.wait(compiles)
+        raise
     small = per if recording else _shrunk(per, streams[0])
 
     def smaller_chunk(devs):

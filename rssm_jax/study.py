@@ -321,7 +321,7 @@ def _bar(progress, total):
 
 
 def batch_rows(m: sim.RunMetrics, bounds, runs: range) -> list[dict]:
-    """The runs.csv rows of a batch simulated as :func:`_batch` builds it (bound-major:
+    """The runs.csv rows of one variant's batch, as :func:`study_inputs` builds it (bound-major:
     lanes [i R, (i + 1) R) are bound i)."""
     return lane_rows(m, range(len(runs) * len(bounds)), bounds, runs)
 
