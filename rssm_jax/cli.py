@@ -113,8 +113,8 @@ def main(argv=None) -> int:
     # RSSM_JAX_CACHE="" turns it off.
     use_compile_cache()
     # The devices' clients start (a second or more on a GPU, with the GIL released) while
-    # the study's modules import. A client that fails is raised here: jax would serve
-    # the platforms started before it, a GPU run would quietly become a CPU one.
+    # the study's modules import. A client's failure is raised here, since jax would then
+    # serve the platforms started before it and a GPU run would quietly become a CPU one.
     clients = concurrent.futures.ThreadPoolExecutor(1)
     started = clients.submit(jax.devices)
     clients.shutdown(wait=False)
